@@ -1,0 +1,1 @@
+"""tools: the ``hexpath`` command line and project scripts (sample-log synthesis, benchmarks)."""
