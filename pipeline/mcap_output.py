@@ -1,0 +1,514 @@
+"""The output MCAP: every input message unchanged plus the plan's topics and a ``hexpath`` record.
+
+``MCAPOutput(path, input_path, force=...)`` opens the output atomically (pipeline.atomic); each
+``add_plan(result, log_time_ns)`` first copies the input messages logged up to that time, then
+writes the plan topics, so the file stays in log-time order and memory stays bounded (the input is
+streamed once, never loaded). ``close()`` copies the rest, writes the metadata record and renames
+the file into place; an exception inside ``with MCAPOutput(...)`` (or ``abort()``) leaves nothing.
+
+Input handling:
+
+* MCAP: schemas, channels (with their metadata), messages (log/publish time, sequence, bytes),
+  attachments and metadata records are copied raw through the mcap reader;
+* rosbag2 (.db3 or a bag directory): read with rosbags ``AnyReader``; CDR bytes are copied, the
+  schema is the full ros2msg text from the reader's typestore, QoS comes from the bag;
+* ROS 1 .bag: messages are converted to ROS 2 CDR the way ``rosbags-convert`` does it
+  (``ros1_to_cdr`` when the wire format is the same, else deserialise, migrate the ROS 1 header,
+  serialise); latched ROS 1 topics get transient-local QoS.
+
+Topics written (frame ``map``, header stamp = the plan's log time): ``/hexpath/path`` and
+``/hexpath/grid_path`` (``nav_msgs/msg/Path``: smooth-path samples with yaw quaternions, grid-path
+cell centres; empty when the plan has none), ``/hexpath/hex_grid`` and ``/hexpath/search``
+(``visualization_msgs/msg/MarkerArray``; each array starts with a DELETEALL so a replayed plan
+replaces the previous one). All four are latched (transient-local QoS).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import sys
+from collections.abc import Iterator, Mapping
+from contextlib import ExitStack
+from functools import partial
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap.writer import CompressionType
+
+from hexgrid import HexGrid
+from planner.results import PlanResult, TraceState
+
+from .atomic import atomic_output
+from .errors import UnsupportedInput
+from .hexdraw import class_colour, grid_classes, hex_triangles, trace_classes
+from .ros_mcap import LATCHED_QOS, RosMcapWriter, typestore
+
+__all__ = [
+    "GRID_PATH_TOPIC",
+    "HEX_GRID_TOPIC",
+    "METADATA_NAME",
+    "PATH_TOPIC",
+    "SEARCH_TOPIC",
+    "MCAPOutput",
+    "file_sha256",
+    "package_versions",
+]
+
+PATH_TOPIC = "/hexpath/path"
+GRID_PATH_TOPIC = "/hexpath/grid_path"
+HEX_GRID_TOPIC = "/hexpath/hex_grid"
+SEARCH_TOPIC = "/hexpath/search"
+METADATA_NAME = "hexpath"
+FRAME_ID = "map"
+
+_PATH_TYPE = "nav_msgs/msg/Path"
+_MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
+
+#: One streamed input message: (log_time_ns, output channel id, publish_time_ns, sequence, data).
+_Record = tuple[int, int, int, int, bytes]
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 of a file, or of a directory's files in name order (a rosbag2 folder)."""
+    p = Path(path)
+    h = hashlib.sha256()
+    files = sorted(x for x in p.rglob("*") if x.is_file()) if p.is_dir() else [p]
+    for f in files:
+        with open(f, "rb") as fh:
+            for block in iter(partial(fh.read, 1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that shape the output."""
+    out = {"python": sys.version.split()[0]}
+    for name in ("hexpath", "numpy", "mcap", "rosbags", "rerun-sdk", "opencv-python-headless"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+# --- reading the input ---------------------------------------------------------------------------
+
+
+def _mcap_records(stream, writer: RosMcapWriter) -> Iterator[_Record]:
+    """Copy an MCAP's schemas, channels, attachments and metadata into ``writer`` now and return
+    an iterator over its messages in log-time order, raw."""
+    reader = make_reader(stream)
+    raw = writer.raw
+    schema_ids: dict[int, int] = {0: 0}
+    channel_ids: dict[int, int] = {}
+
+    def channel_id(channel, schema) -> int:
+        if channel.id not in channel_ids:
+            if channel.schema_id not in schema_ids:
+                schema_ids[channel.schema_id] = raw.register_schema(
+                    name=schema.name, encoding=schema.encoding, data=schema.data
+                )
+            channel_ids[channel.id] = raw.register_channel(
+                topic=channel.topic,
+                message_encoding=channel.message_encoding,
+                schema_id=schema_ids[channel.schema_id],
+                metadata=dict(channel.metadata),
+            )
+        return channel_ids[channel.id]
+
+    summary = reader.get_summary()
+    if summary is not None:  # register every channel, also those without messages, in id order
+        for cid in sorted(summary.channels):
+            ch = summary.channels[cid]
+            channel_id(ch, summary.schemas.get(ch.schema_id))
+    for att in reader.iter_attachments():
+        raw.add_attachment(
+            create_time=att.create_time, log_time=att.log_time, name=att.name,
+            media_type=att.media_type, data=att.data,
+        )
+    for md in reader.iter_metadata():
+        raw.add_metadata(name=md.name, data=dict(md.metadata))
+
+    def records() -> Iterator[_Record]:
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            yield (message.log_time, channel_id(channel, schema), message.publish_time,
+                   message.sequence, message.data)
+
+    return records()
+
+
+def _qos_metadata(conn) -> dict[str, str]:
+    from rosbags.interfaces import ConnectionExtRosbag1
+    from rosbags.rosbag2.metadata import dump_qos_v8
+
+    ext = conn.ext
+    if isinstance(ext, ConnectionExtRosbag1):
+        return {"offered_qos_profiles": LATCHED_QOS} if ext.latching else {}
+    profiles = list(getattr(ext, "offered_qos_profiles", []) or [])
+    return {"offered_qos_profiles": dump_qos_v8(profiles)} if profiles else {}
+
+
+class _Ros1Conversion:
+    """ROS 1 -> ROS 2 CDR for one open ROS 1 reader, as rosbags-convert does it: the reader's
+    ROS 1 definitions with the ROS 2 std_msgs/Header (no ``seq``) and the tf -> tf2 rename."""
+
+    def __init__(self, reader) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self._reader = reader
+        self._cache: dict[str, object] = {}
+        self.store = get_typestore(Stores.EMPTY)
+        header = get_typestore(Stores.ROS2_HUMBLE).fielddefs["std_msgs/msg/Header"]
+        self.store.register({**reader.typestore.fielddefs, "std_msgs/msg/Header": header})
+
+    def route(self, msgtype: str) -> tuple[str, Callable[[bytes], bytes]]:
+        """(ROS 2 type name, converter of ROS 1 bytes to CDR bytes) for a ROS 1 message type."""
+        from rosbags.convert.converter import STATIC_MSGTYPE_RENAMES, is_same_wireformat, migrate_bytes
+        from rosbags.typesys import get_types_from_msg
+
+        src = self._reader.typestore
+        dst_type = STATIC_MSGTYPE_RENAMES.get(msgtype, msgtype)
+        if dst_type not in self.store.fielddefs:
+            typs = get_types_from_msg(src.generate_msgdef(msgtype, ros_version=2)[0], dst_type)
+            typs.pop("std_msgs/msg/Header", None)
+            self.store.register(typs)
+        dst = self.store
+        if is_same_wireformat(src, dst, msgtype, dst_type):
+            return dst_type, lambda data: bytes(dst.ros1_to_cdr(data, dst_type))
+        cache = self._cache
+        return dst_type, lambda data: bytes(
+            migrate_bytes(src, dst, msgtype, dst_type, cache, data, src_is2=False, dst_is2=True)
+        )
+
+
+def _rosbags_records(path: Path, writer: RosMcapWriter, stack: ExitStack) -> Iterator[_Record]:
+    """Open a rosbag2 / ROS 1 log, register its channels now and return an iterator over its
+    messages as CDR."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    reader = stack.enter_context(AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)))
+    ros1 = None if reader.is2 else _Ros1Conversion(reader)
+    raw = writer.raw
+    schemas: dict[str, int] = {}
+    routes: dict[tuple[int, int], tuple[int, Callable[[bytes], bytes]]] = {}
+    for conn in sorted(reader.connections, key=lambda c: (c.topic, c.id)):
+        if reader.is2:
+            fmt = getattr(conn.ext, "serialization_format", "cdr")
+            if fmt != "cdr":
+                raise UnsupportedInput(path, f"topic {conn.topic} uses serialization {fmt!r}")
+            msgtype, store, convert = conn.msgtype, reader.typestore, bytes
+        else:
+            store = ros1.store
+            msgtype, convert = ros1.route(conn.msgtype)
+        if msgtype not in schemas:
+            text, _ = store.generate_msgdef(msgtype, ros_version=2)
+            schemas[msgtype] = raw.register_schema(name=msgtype, encoding="ros2msg", data=text.encode())
+        cid = raw.register_channel(
+            topic=conn.topic, message_encoding="cdr", schema_id=schemas[msgtype],
+            metadata=_qos_metadata(conn),
+        )
+        routes[(id(conn.owner), conn.id)] = (cid, convert)
+
+    def records() -> Iterator[_Record]:
+        sequence: dict[int, int] = {}
+        for conn, timestamp, data in reader.messages():
+            cid, convert = routes[(id(conn.owner), conn.id)]
+            seq = sequence.get(cid, 0)
+            sequence[cid] = seq + 1
+            yield (timestamp, cid, timestamp, seq, convert(data))
+
+    return records()
+
+
+def _is_mcap_file(path: Path) -> bool:
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89MCAP0\r\n"
+
+
+# --- building the plan's messages ---------------------------------------------------------------
+
+
+def _msg(msgtype: str, **fields):
+    return typestore().types[msgtype](**fields)
+
+
+def _header(log_time_ns: int):
+    sec, nsec = divmod(int(log_time_ns), 1_000_000_000)
+    return _msg("std_msgs/msg/Header", stamp=_msg("builtin_interfaces/msg/Time", sec=sec, nanosec=nsec),
+                frame_id=FRAME_ID)
+
+
+def _pose(x: float, y: float, yaw: float, z: float = 0.0):
+    return _msg(
+        "geometry_msgs/msg/Pose",
+        position=_msg("geometry_msgs/msg/Point", x=float(x), y=float(y), z=float(z)),
+        orientation=_msg("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(yaw / 2),
+                         w=math.cos(yaw / 2)),
+    )
+
+
+def _path_msg(log_time_ns: int, x: np.ndarray, y: np.ndarray, yaw: np.ndarray):
+    header = _header(log_time_ns)
+    poses = [
+        _msg("geometry_msgs/msg/PoseStamped", header=header, pose=_pose(xi, yi, ti))
+        for xi, yi, ti in zip(x.tolist(), y.tolist(), yaw.tolist())
+    ]
+    return _msg(_PATH_TYPE, header=header, poses=poses)
+
+
+def _grid_path_arrays(result: PlanResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    path = result.search.path if result.search is not None else None
+    if path is None or len(path.cells) == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    xy = result.grid.layout.cell_to_world(path.cells)
+    dirs = np.asarray(path.directions, dtype=np.int64)
+    # heading of each cell = direction of the step into it (the first cell takes the first step's)
+    heading = np.concatenate([dirs[:1], dirs]) if len(dirs) else np.zeros(1, dtype=np.int64)
+    yaw = np.asarray(result.grid.layout.direction_angle(heading), dtype=float).reshape(-1)
+    return xy[:, 0], xy[:, 1], yaw
+
+
+_MARKER_DEFAULTS: dict[str, Any] | None = None
+
+
+def _marker(log_time_ns: int, ns: str, kind: str, rgb: tuple[int, int, int], *, points=(),
+            scale=(1.0, 1.0, 1.0), pose=None, alpha: float = 1.0, action: str = "ADD"):
+    """A visualization_msgs/Marker; ``kind`` is a Marker constant name (TRIANGLE_LIST, ...)."""
+    global _MARKER_DEFAULTS
+    mtype = typestore().types["visualization_msgs/msg/Marker"]
+    if _MARKER_DEFAULTS is None:
+        from rosbags.convert.converter import default_message
+
+        base = default_message(typestore(), "visualization_msgs/msg/Marker")
+        _MARKER_DEFAULTS = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    point = typestore().types["geometry_msgs/msg/Point"]
+    fields = dict(_MARKER_DEFAULTS)
+    fields.update(
+        header=_header(log_time_ns), ns=ns, id=0, type=getattr(mtype, kind),
+        action=getattr(mtype, action), pose=pose if pose is not None else _pose(0.0, 0.0, 0.0),
+        scale=_msg("geometry_msgs/msg/Vector3", x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
+        color=_msg("std_msgs/msg/ColorRGBA", r=rgb[0] / 255, g=rgb[1] / 255, b=rgb[2] / 255, a=alpha),
+        frame_locked=False,
+        points=[point(x=x, y=y, z=z) for x, y, z in points],
+    )
+    return mtype(**fields)
+
+
+def _class_markers(log_time_ns: int, grid: HexGrid, cells: np.ndarray, codes: np.ndarray,
+                   prefix: str, z: float) -> list:
+    """One TRIANGLE_LIST marker of filled hexagons per class code present, in code order."""
+    out = []
+    for code in np.unique(codes):
+        tri = hex_triangles(grid.layout, cells[codes == code])
+        pts = np.column_stack([tri, np.full(len(tri), z)]).tolist()
+        name = TraceState(code).name.lower() if code < len(TraceState) else "unknown"
+        out.append(_marker(log_time_ns, f"{prefix}/{name}", "TRIANGLE_LIST", class_colour(int(code)),
+                           points=pts))
+    return out
+
+
+def _delete_all(log_time_ns: int):
+    return _marker(log_time_ns, "", "ARROW", (0, 0, 0), action="DELETEALL")
+
+
+def _markers(markers: list):
+    return _msg(_MARKERS_TYPE, markers=markers)
+
+
+def _hex_grid_msg(log_time_ns: int, grid: HexGrid):
+    cells, codes = grid_classes(grid)
+    return _markers([_delete_all(log_time_ns), *_class_markers(log_time_ns, grid, cells, codes, "hex", 0.0)])
+
+
+def _search_msg(log_time_ns: int, result: PlanResult):
+    grid = result.grid
+    r_c = grid.layout.r_c
+    markers = [_delete_all(log_time_ns)]
+    trace = result.search.trace if result.search is not None else None
+    if trace is not None:
+        cells, codes = trace_classes(grid, trace)
+        interesting = (codes != TraceState.FREE) & (codes != TraceState.OCCUPIED)  # on /hex_grid
+        markers += _class_markers(log_time_ns, grid, cells[interesting], codes[interesting], "search", 0.01)
+        if len(trace.arrows):
+            ends = grid.layout.cell_to_world(np.asarray(trace.arrows).reshape(-1, 2))
+            pts = np.column_stack([ends, np.full(len(ends), 0.02)]).tolist()
+            markers.append(_marker(log_time_ns, "search/parents", "LINE_LIST", (90, 90, 90),
+                                   points=pts, scale=(0.05 * r_c, 0, 0)))
+    gx, gy, _ = _grid_path_arrays(result)
+    if len(gx):
+        pts = np.column_stack([gx, gy, np.full(len(gx), 0.03)]).tolist()
+        markers.append(_marker(log_time_ns, "grid_path", "LINE_STRIP", (0, 0, 0), points=pts,
+                               scale=(0.15 * r_c, 0, 0)))
+    for ns, ep, state in (("start", result.start, TraceState.START), ("goal", result.goal, TraceState.TARGET)):
+        if ep is None:
+            continue
+        if ep.pose is not None:
+            x, y = ep.pose.x, ep.pose.y
+        else:
+            x, y = grid.layout.cell_to_world(np.array([ep.cell]))[0]
+        if ep.pose is not None and ep.pose.yaw is not None:
+            yaw = ep.pose.yaw
+        elif ep.direction is not None:
+            yaw = float(grid.layout.direction_angle(ep.direction))
+        else:
+            yaw = 0.0
+        markers.append(_marker(log_time_ns, ns, "ARROW", class_colour(state), pose=_pose(x, y, yaw, 0.05),
+                               scale=(2.0 * r_c, 0.4 * r_c, 0.4 * r_c)))
+    return _markers(markers)
+
+
+# --- the writer ---------------------------------------------------------------------------------
+
+
+class MCAPOutput:
+    """Streaming writer of the output MCAP (see the module docstring).
+
+    Args:
+        path: the output file; written beside itself under a temporary name and renamed on
+            :meth:`close`.
+        input_path: the input log (.mcap, rosbag2 .db3 or directory, ROS 1 .bag) or None (no
+            messages to copy). Opened read-only.
+        force: replace an existing output.
+        config: the resolved config, stored as JSON in the ``hexpath`` metadata record.
+        input_sha256: the input's hash when the caller already has it (else computed here).
+        compression: chunk compression of the output.
+
+    Raises:
+        OutputExists, OutputIsInput: see :func:`pipeline.atomic.atomic_output`.
+        UnsupportedInput: the input is not a log hexpath can copy.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        input_path: str | os.PathLike[str] | None = None,
+        *,
+        force: bool = False,
+        config: Mapping[str, Any] | None = None,
+        input_sha256: str | None = None,
+        compression: CompressionType = CompressionType.ZSTD,
+    ) -> None:
+        self.path = Path(path)
+        self.input_path = None if input_path is None else Path(input_path)
+        self._config = dict(config or {})
+        self._plans: list[dict[str, Any]] = []
+        self._stack = ExitStack()
+        try:
+            inputs = [] if self.input_path is None else [self.input_path]
+            if self.input_path is not None and not self.input_path.exists():
+                raise UnsupportedInput(self.input_path, "no such file or directory")
+            self._sha256 = (None if self.input_path is None
+                            else input_sha256 or file_sha256(self.input_path))
+            stream = self._stack.enter_context(atomic_output(self.path, force=force, inputs=inputs))
+            self._writer = RosMcapWriter(stream, compression=compression)
+            self._pending: Iterator[_Record] = iter(())
+            if self.input_path is not None:
+                self._pending = self._open_input(self.input_path)
+            self._next: _Record | None = next(self._pending, None)
+            for topic, msgtype in ((PATH_TOPIC, _PATH_TYPE), (GRID_PATH_TOPIC, _PATH_TYPE),
+                                   (HEX_GRID_TOPIC, _MARKERS_TYPE), (SEARCH_TOPIC, _MARKERS_TYPE)):
+                self._writer.add_topic(topic, msgtype, latched=True)
+        except BaseException:
+            self._stack.__exit__(*sys.exc_info())
+            raise
+        self._closed = False
+
+    def _open_input(self, path: Path) -> Iterator[_Record]:
+        is_mcap = path.is_file() and _is_mcap_file(path)
+        if not (is_mcap or path.is_dir() or path.suffix in (".db3", ".bag")):
+            raise UnsupportedInput(path, "not an MCAP file, rosbag2 (.db3 / folder) or ROS 1 .bag")
+        try:
+            if is_mcap:
+                return _mcap_records(self._stack.enter_context(open(path, "rb")), self._writer)
+            return _rosbags_records(path, self._writer, self._stack)
+        except UnsupportedInput:
+            raise
+        except Exception as exc:  # the readers raise their own errors (and asserts) on corrupt logs
+            raise UnsupportedInput(path, f"{type(exc).__name__}: {exc}") from exc
+
+    def _copy_until(self, log_time_ns: int | None) -> None:
+        """Copy input messages with log time <= ``log_time_ns`` (all when None)."""
+        raw = self._writer.raw
+        rec = self._next
+        while rec is not None and (log_time_ns is None or rec[0] <= log_time_ns):
+            raw.add_message(channel_id=rec[1], log_time=rec[0], data=rec[4], publish_time=rec[2],
+                            sequence=rec[3])
+            rec = next(self._pending, None)
+        self._next = rec
+
+    def add_plan(self, result: PlanResult, log_time_ns: int) -> None:
+        """Write a plan's four topics at ``log_time_ns`` (after the input messages up to then)."""
+        if self._closed:
+            raise ValueError("MCAPOutput is closed")
+        t = int(log_time_ns)
+        self._copy_until(t)
+        w = self._writer
+        if result.smooth is not None:
+            sp = result.smooth
+            w.write(PATH_TOPIC, _path_msg(t, np.asarray(sp.x), np.asarray(sp.y), np.asarray(sp.yaw)), t)
+        else:
+            w.write(PATH_TOPIC, _path_msg(t, np.zeros(0), np.zeros(0), np.zeros(0)), t)
+        w.write(GRID_PATH_TOPIC, _path_msg(t, *_grid_path_arrays(result)), t)
+        w.write(HEX_GRID_TOPIC, _hex_grid_msg(t, result.grid), t)
+        w.write(SEARCH_TOPIC, _search_msg(t, result), t)
+        self._plans.append({
+            "log_time_ns": t,
+            "status": result.status.value,
+            "certificate": None if result.certificate is None else result.certificate.as_dict(),
+        })
+
+    def _metadata(self) -> dict[str, str]:
+        last = self._plans[-1] if self._plans else None
+        return {
+            "config": json.dumps(self._config, sort_keys=True, default=str),
+            "versions": json.dumps(package_versions(), sort_keys=True),
+            "input_path": "" if self.input_path is None else self.input_path.name,
+            "input_sha256": self._sha256 or "",
+            "certificate": json.dumps(None if last is None else last["certificate"], sort_keys=True),
+            "plans": json.dumps(self._plans, sort_keys=True),
+        }
+
+    def close(self) -> None:
+        """Copy the remaining input, write the metadata record and publish the file."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._copy_until(None)
+            self._writer.add_metadata(METADATA_NAME, self._metadata())
+            self._writer.finish()
+        except BaseException:
+            self._stack.__exit__(*sys.exc_info())
+            raise
+        self._stack.close()
+
+    def abort(self) -> None:
+        """Discard the output (nothing is left on disk)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            raise _Aborted
+        except _Aborted:
+            self._stack.__exit__(*sys.exc_info())
+
+    def __enter__(self) -> "MCAPOutput":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class _Aborted(Exception):
+    """Raised into the atomic-output context to make it discard the temporary file."""
