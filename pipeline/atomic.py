@@ -16,7 +16,7 @@ from typing import IO
 
 from .errors import OutputExists, OutputIsInput
 
-__all__ = ["atomic_output", "temporary_name"]
+__all__ = ["atomic_output", "atomic_path", "temporary_name"]
 
 
 def temporary_name(target: Path) -> Path:
@@ -36,6 +36,35 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 @contextmanager
+def atomic_path(
+    path: str | os.PathLike[str],
+    *,
+    force: bool = False,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> Iterator[Path]:
+    """A temporary path beside ``path`` for writers that open the file themselves (rerun's file
+    sink); on normal exit the file is fsynced and renamed to ``path``, on any exception (including
+    KeyboardInterrupt) it is removed. Same checks and errors as :func:`atomic_output`.
+    """
+    target = Path(path)
+    for inp in inputs:
+        if _same_file(target, Path(inp)):
+            raise OutputIsInput(target)
+    if target.exists() and not force:
+        raise OutputExists(target)
+    tmp = temporary_name(target)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        _publish(tmp, target, force)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(target.parent)
+
+
+@contextmanager
 def atomic_output(
     path: str | os.PathLike[str],
     *,
@@ -50,30 +79,15 @@ def atomic_output(
     exception propagates; ``path`` is untouched.
 
     Raises:
-        OutputExists: ``path`` exists and ``force`` is False (checked before and again just
-            before the rename, so a concurrent run that finished first is not clobbered).
+        OutputExists: ``path`` exists and ``force`` is False (checked before writing and again,
+            atomically, when publishing, so a concurrent run that finished first is not clobbered).
         OutputIsInput: ``path`` is one of ``inputs`` (the same file), whatever ``force`` says.
     """
-    target = Path(path)
-    for inp in inputs:
-        if _same_file(target, Path(inp)):
-            raise OutputIsInput(target)
-    if target.exists() and not force:
-        raise OutputExists(target)
-    tmp = temporary_name(target)
-    # "xb": never reuse (or follow) an existing file under the temporary name.
-    stream = open(tmp, "xb")
-    try:
-        yield stream
-        stream.flush()
-        os.fsync(stream.fileno())
-        stream.close()
-        _publish(tmp, target, force)
-    except BaseException:
-        stream.close()
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(target.parent)
+    with atomic_path(path, force=force, inputs=inputs) as tmp:
+        # "xb": never reuse (or follow) an existing file under the temporary name.
+        with open(tmp, "xb") as stream:
+            yield stream
+            stream.flush()
 
 
 def _publish(tmp: Path, target: Path, force: bool) -> None:

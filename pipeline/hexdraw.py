@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from hexgrid import CellState, HexGrid, Layout
+from hexgrid import CellState, HexGrid, Layout, OccupancyRaster
 from planner.results import TRACE_COLOURS, SearchTrace, TraceState
 
 __all__ = [
     "UNKNOWN_CLASS",
     "UNKNOWN_COLOUR",
     "class_colour",
+    "curvature_colours",
+    "raster_points",
     "grid_classes",
     "hex_triangles",
     "trace_classes",
@@ -72,3 +74,20 @@ def hex_triangles(layout: Layout, cells: np.ndarray) -> np.ndarray:
         return np.zeros((0, 2))
     corners = layout.corners(cells)  # (N, 6, 2)
     return corners[:, _FAN, :].reshape(-1, 2)
+
+
+def curvature_colours(kappa: np.ndarray, kappa_max: float) -> np.ndarray:
+    """RGB uint8 (N, 3) for |kappa| / kappa_max: green at 0, yellow at 0.5, red at 1 and above."""
+    u = np.clip(np.abs(np.asarray(kappa, dtype=float)) / kappa_max if kappa_max > 0 else 0.0, 0.0, 1.0)
+    u = np.broadcast_to(u, np.shape(kappa))
+    red = np.clip(2.0 * u, 0.0, 1.0)
+    green = np.clip(2.0 * (1.0 - u), 0.0, 1.0)
+    rgb = np.stack([red, green * 0.8, np.zeros_like(u)], axis=-1)
+    return np.round(rgb * 255).astype(np.uint8)
+
+
+def raster_points(raster: OccupancyRaster, state: CellState = CellState.OCCUPIED) -> np.ndarray:
+    """World centres (N, 2) of the raster cells in ``state`` (the map as points)."""
+    rows, cols = np.nonzero(raster.states == state)
+    frame = (np.stack([cols, rows], axis=1) + 0.5) * raster.resolution_m
+    return raster.frame_to_world(frame)
