@@ -233,6 +233,20 @@ def _is_mcap_file(path: Path) -> bool:
         return f.read(8) == b"\x89MCAP0\r\n"
 
 
+def _input_compression(path: Path | None) -> CompressionType:
+    """The chunk compression of an MCAP input (its first chunk's); zstd for anything else."""
+    if path is None or not path.is_file() or not _is_mcap_file(path):
+        return CompressionType.ZSTD
+    try:
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except Exception:  # unreadable summary: the copy itself reports the problem
+        return CompressionType.ZSTD
+    chunks = [] if summary is None else summary.chunk_indexes
+    names = {"": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+    return names.get(chunks[0].compression, CompressionType.ZSTD) if chunks else CompressionType.ZSTD
+
+
 # --- building the plan's messages ---------------------------------------------------------------
 
 
@@ -278,9 +292,13 @@ def _grid_path_arrays(result: PlanResult) -> tuple[np.ndarray, np.ndarray, np.nd
 
 _MARKER_DEFAULTS: dict[str, Any] | None = None
 
+#: A marker without its points, and the points (N, 3) float64 that go into it.
+_MarkerSpec = tuple[Any, np.ndarray]
 
-def _marker(log_time_ns: int, ns: str, kind: str, rgb: tuple[int, int, int], *, points=(),
-            scale=(1.0, 1.0, 1.0), pose=None, alpha: float = 1.0, action: str = "ADD"):
+
+def _marker(log_time_ns: int, ns: str, kind: str, rgb: tuple[int, int, int], *,
+            points: np.ndarray | None = None, scale=(1.0, 1.0, 1.0), pose=None, alpha: float = 1.0,
+            action: str = "ADD") -> _MarkerSpec:
     """A visualization_msgs/Marker; ``kind`` is a Marker constant name (TRIANGLE_LIST, ...)."""
     global _MARKER_DEFAULTS
     mtype = typestore().types["visualization_msgs/msg/Marker"]
@@ -289,7 +307,6 @@ def _marker(log_time_ns: int, ns: str, kind: str, rgb: tuple[int, int, int], *, 
 
         base = default_message(typestore(), "visualization_msgs/msg/Marker")
         _MARKER_DEFAULTS = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-    point = typestore().types["geometry_msgs/msg/Point"]
     fields = dict(_MARKER_DEFAULTS)
     fields.update(
         header=_header(log_time_ns), ns=ns, id=0, type=getattr(mtype, kind),
@@ -297,38 +314,64 @@ def _marker(log_time_ns: int, ns: str, kind: str, rgb: tuple[int, int, int], *, 
         scale=_msg("geometry_msgs/msg/Vector3", x=float(scale[0]), y=float(scale[1]), z=float(scale[2])),
         color=_msg("std_msgs/msg/ColorRGBA", r=rgb[0] / 255, g=rgb[1] / 255, b=rgb[2] / 255, a=alpha),
         frame_locked=False,
-        points=[point(x=x, y=y, z=z) for x, y, z in points],
+        points=[],
     )
-    return mtype(**fields)
+    pts = np.zeros((0, 3)) if points is None else np.asarray(points, dtype="<f8").reshape(-1, 3)
+    return mtype(**fields), pts
+
+
+def _sentinel(i: int) -> tuple[float, float, float]:
+    return (-1.234567890123e301, float(i), 9.87654321e-299)
+
+
+def _markers_cdr(specs: list[_MarkerSpec]) -> bytes:
+    """CDR of a MarkerArray whose markers carry large point lists, without one Python object per
+    point: serialise the array with one sentinel point per marker, then splice each marker's
+    points (N x 3 little-endian float64) in place of its sentinel and patch the sequence count.
+
+    Exact because a point is 24 bytes (a multiple of 8): replacing one point by N shifts the rest
+    by 24(N-1) bytes and keeps every later field's CDR alignment; the padding between a sequence
+    count and its first point does not depend on N.
+    """
+    point = typestore().types["geometry_msgs/msg/Point"]
+    msgs = [dataclasses.replace(m, points=[point(*_sentinel(i))]) for i, (m, _) in enumerate(specs)]
+    data = bytes(typestore().serialize_cdr(_msg(_MARKERS_TYPE, markers=msgs), _MARKERS_TYPE))
+    out, pos = [], 0
+    for i, (_, pts) in enumerate(specs):
+        at = data.index(np.array(_sentinel(i), dtype="<f8").tobytes(), pos)
+        one = (1).to_bytes(4, "little")
+        count_at = at - 4 if data[at - 4:at] == one else at - 8  # no padding, or 4 zero bytes
+        if data[count_at:count_at + 4] != one:
+            raise AssertionError("marker points sequence not found in its CDR")  # a rosbags change
+        out += [data[pos:count_at], len(pts).to_bytes(4, "little"), data[count_at + 4:at], pts.tobytes()]
+        pos = at + 24
+    out.append(data[pos:])
+    return b"".join(out)
 
 
 def _class_markers(log_time_ns: int, grid: HexGrid, cells: np.ndarray, codes: np.ndarray,
-                   prefix: str, z: float) -> list:
+                   prefix: str, z: float) -> list[_MarkerSpec]:
     """One TRIANGLE_LIST marker of filled hexagons per class code present, in code order."""
     out = []
     for code in np.unique(codes):
         tri = hex_triangles(grid.layout, cells[codes == code])
-        pts = np.column_stack([tri, np.full(len(tri), z)]).tolist()
+        pts = np.column_stack([tri, np.full(len(tri), z)])
         name = TraceState(code).name.lower() if code < len(TraceState) else "unknown"
         out.append(_marker(log_time_ns, f"{prefix}/{name}", "TRIANGLE_LIST", class_colour(int(code)),
                            points=pts))
     return out
 
 
-def _delete_all(log_time_ns: int):
+def _delete_all(log_time_ns: int) -> _MarkerSpec:
     return _marker(log_time_ns, "", "ARROW", (0, 0, 0), action="DELETEALL")
 
 
-def _markers(markers: list):
-    return _msg(_MARKERS_TYPE, markers=markers)
-
-
-def _hex_grid_msg(log_time_ns: int, grid: HexGrid):
+def _hex_grid_cdr(log_time_ns: int, grid: HexGrid) -> bytes:
     cells, codes = grid_classes(grid)
-    return _markers([_delete_all(log_time_ns), *_class_markers(log_time_ns, grid, cells, codes, "hex", 0.0)])
+    return _markers_cdr([_delete_all(log_time_ns), *_class_markers(log_time_ns, grid, cells, codes, "hex", 0.0)])
 
 
-def _search_msg(log_time_ns: int, result: PlanResult):
+def _search_cdr(log_time_ns: int, result: PlanResult) -> bytes:
     grid = result.grid
     r_c = grid.layout.r_c
     markers = [_delete_all(log_time_ns)]
@@ -339,12 +382,12 @@ def _search_msg(log_time_ns: int, result: PlanResult):
         markers += _class_markers(log_time_ns, grid, cells[interesting], codes[interesting], "search", 0.01)
         if len(trace.arrows):
             ends = grid.layout.cell_to_world(np.asarray(trace.arrows).reshape(-1, 2))
-            pts = np.column_stack([ends, np.full(len(ends), 0.02)]).tolist()
+            pts = np.column_stack([ends, np.full(len(ends), 0.02)])
             markers.append(_marker(log_time_ns, "search/parents", "LINE_LIST", (90, 90, 90),
                                    points=pts, scale=(0.05 * r_c, 0, 0)))
     gx, gy, _ = _grid_path_arrays(result)
     if len(gx):
-        pts = np.column_stack([gx, gy, np.full(len(gx), 0.03)]).tolist()
+        pts = np.column_stack([gx, gy, np.full(len(gx), 0.03)])
         markers.append(_marker(log_time_ns, "grid_path", "LINE_STRIP", (0, 0, 0), points=pts,
                                scale=(0.15 * r_c, 0, 0)))
     for ns, ep, state in (("start", result.start, TraceState.START), ("goal", result.goal, TraceState.TARGET)):
@@ -362,7 +405,7 @@ def _search_msg(log_time_ns: int, result: PlanResult):
             yaw = 0.0
         markers.append(_marker(log_time_ns, ns, "ARROW", class_colour(state), pose=_pose(x, y, yaw, 0.05),
                                scale=(2.0 * r_c, 0.4 * r_c, 0.4 * r_c)))
-    return _markers(markers)
+    return _markers_cdr(markers)
 
 
 # --- the writer ---------------------------------------------------------------------------------
@@ -379,7 +422,8 @@ class MCAPOutput:
         force: replace an existing output.
         config: the resolved config, stored as JSON in the ``hexpath`` metadata record.
         input_sha256: the input's hash when the caller already has it (else computed here).
-        compression: chunk compression of the output.
+        compression: chunk compression of the output; None: the input MCAP's (zstd for other
+            inputs), so copying an uncompressed recording does not spend CPU on compression.
 
     Raises:
         OutputExists, OutputIsInput: see :func:`pipeline.atomic.atomic_output`.
@@ -394,7 +438,7 @@ class MCAPOutput:
         force: bool = False,
         config: Mapping[str, Any] | None = None,
         input_sha256: str | None = None,
-        compression: CompressionType = CompressionType.ZSTD,
+        compression: CompressionType | None = None,
     ) -> None:
         self.path = Path(path)
         self.input_path = None if input_path is None else Path(input_path)
@@ -407,6 +451,8 @@ class MCAPOutput:
                 raise UnsupportedInput(self.input_path, "no such file or directory")
             self._sha256 = (None if self.input_path is None
                             else input_sha256 or file_sha256(self.input_path))
+            if compression is None:
+                compression = _input_compression(self.input_path)
             stream = self._stack.enter_context(atomic_output(self.path, force=force, inputs=inputs))
             self._writer = RosMcapWriter(stream, compression=compression)
             self._pending: Iterator[_Record] = iter(())
@@ -457,8 +503,8 @@ class MCAPOutput:
         else:
             w.write(PATH_TOPIC, _path_msg(t, np.zeros(0), np.zeros(0), np.zeros(0)), t)
         w.write(GRID_PATH_TOPIC, _path_msg(t, *_grid_path_arrays(result)), t)
-        w.write(HEX_GRID_TOPIC, _hex_grid_msg(t, result.grid), t)
-        w.write(SEARCH_TOPIC, _search_msg(t, result), t)
+        w.write_cdr(HEX_GRID_TOPIC, _hex_grid_cdr(t, result.grid), t)
+        w.write_cdr(SEARCH_TOPIC, _search_cdr(t, result), t)
         self._plans.append({
             "log_time_ns": t,
             "status": result.status.value,

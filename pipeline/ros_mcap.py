@@ -71,13 +71,17 @@ class RosMcapWriter:
 
     def write(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Serialise ``msg`` (a rosbags message object) to CDR on a registered topic."""
-        cid, msgtype = self._channels[topic]
-        data = typestore().serialize_cdr(msg, msgtype)
+        data = typestore().serialize_cdr(msg, self._channels[topic][1])
+        self.write_cdr(topic, bytes(data), log_time_ns, publish_time_ns)
+
+    def write_cdr(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Write already serialised CDR bytes of the topic's type on a registered topic."""
+        cid = self._channels[topic][0]
         self._writer.add_message(
             channel_id=cid,
             log_time=int(log_time_ns),
             publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            data=bytes(data),
+            data=data,
             sequence=self._sequence[topic],
         )
         self._sequence[topic] += 1

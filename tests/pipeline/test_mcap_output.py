@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import CompressionType
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -350,3 +351,34 @@ def test_rerun_mcap_check_passes(synthetic, tmp_path):
             if len(cols) >= 5 and cols[1].isdigit()}  # Status ID Chunks Topic Issues
     assert {t: rows.get(t) for t in NEW_TOPICS | {"/pose", "/status"}} == dict.fromkeys(
         NEW_TOPICS | {"/pose", "/status"}, "ok")
+
+
+def test_marker_splice_equals_plain_serialisation():
+    """The fast MarkerArray encoder gives exactly rosbags' bytes (independent oracle)."""
+    import dataclasses
+
+    from pipeline import mcap_output as mo
+
+    ts = typestore()
+    point = ts.types["geometry_msgs/msg/Point"]
+    rng = np.random.default_rng(1)
+    specs = [mo._delete_all(T0)]
+    for n, ns in ((5, "a"), (0, "b"), (1, "c"), (37, "dd")):  # varied lengths shift alignment
+        specs.append(mo._marker(T0, ns, "TRIANGLE_LIST", (1, 2, 3), points=rng.normal(size=(n, 3))))
+    full = [dataclasses.replace(m, points=[point(*p) for p in pts.tolist()]) for m, pts in specs]
+    expected = bytes(ts.serialize_cdr(ts.types["visualization_msgs/msg/MarkerArray"](markers=full),
+                                      "visualization_msgs/msg/MarkerArray"))
+    assert mo._markers_cdr(specs) == expected
+
+
+def test_output_compression_follows_the_mcap_input(synthetic, tmp_path):
+    def compressions(path):
+        with open(path, "rb") as f:
+            return {c.compression for c in make_reader(f).get_summary().chunk_indexes}
+
+    assert compressions(synthetic) == {"zstd"}
+    assert compressions(_write_output(synthetic, tmp_path / "a.mcap")) == {"zstd"}
+    plain = tmp_path / "plain.mcap"
+    _write_output(synthetic, plain, compression=CompressionType.NONE)
+    assert compressions(plain) == {""}
+    assert compressions(_write_output(plain, tmp_path / "b.mcap")) == {""}
