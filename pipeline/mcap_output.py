@@ -16,6 +16,9 @@ Input handling:
   (``ros1_to_cdr`` when the wire format is the same, else deserialise, migrate the ROS 1 header,
   serialise); latched ROS 1 topics get transient-local QoS.
 
+An input that is itself a hexpath output (its ``/hexpath/*`` topics and ``hexpath`` metadata
+record) has those replaced by the new plan's rather than duplicated; everything else is kept.
+
 Topics written (frame ``map``, header stamp = the plan's log time): ``/hexpath/path`` and
 ``/hexpath/grid_path`` (``nav_msgs/msg/Path``: smooth-path samples with yaw quaternions, grid-path
 cell centres; empty when the plan has none), ``/hexpath/hex_grid`` and ``/hexpath/search``
@@ -68,6 +71,7 @@ SEARCH_TOPIC = "/hexpath/search"
 METADATA_NAME = "hexpath"
 FRAME_ID = "map"
 
+_OWN_TOPICS = frozenset({PATH_TOPIC, GRID_PATH_TOPIC, HEX_GRID_TOPIC, SEARCH_TOPIC})
 _PATH_TYPE = "nav_msgs/msg/Path"
 _MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
 
@@ -109,7 +113,9 @@ def _mcap_records(stream, writer: RosMcapWriter) -> Iterator[_Record]:
     schema_ids: dict[int, int] = {0: 0}
     channel_ids: dict[int, int] = {}
 
-    def channel_id(channel, schema) -> int:
+    def channel_id(channel, schema) -> int | None:
+        if channel.topic in _OWN_TOPICS:
+            return None
         if channel.id not in channel_ids:
             if channel.schema_id not in schema_ids:
                 schema_ids[channel.schema_id] = raw.register_schema(
@@ -134,12 +140,14 @@ def _mcap_records(stream, writer: RosMcapWriter) -> Iterator[_Record]:
             media_type=att.media_type, data=att.data,
         )
     for md in reader.iter_metadata():
-        raw.add_metadata(name=md.name, data=dict(md.metadata))
+        if md.name != METADATA_NAME:
+            raw.add_metadata(name=md.name, data=dict(md.metadata))
 
     def records() -> Iterator[_Record]:
         for schema, channel, message in reader.iter_messages(log_time_order=True):
-            yield (message.log_time, channel_id(channel, schema), message.publish_time,
-                   message.sequence, message.data)
+            cid = channel_id(channel, schema)
+            if cid is not None:
+                yield (message.log_time, cid, message.publish_time, message.sequence, message.data)
 
     return records()
 
@@ -199,7 +207,9 @@ def _rosbags_records(path: Path, writer: RosMcapWriter, stack: ExitStack) -> Ite
     raw = writer.raw
     schemas: dict[str, int] = {}
     routes: dict[tuple[int, int], tuple[int, Callable[[bytes], bytes]]] = {}
-    for conn in sorted(reader.connections, key=lambda c: (c.topic, c.id)):
+    connections = sorted((c for c in reader.connections if c.topic not in _OWN_TOPICS),
+                         key=lambda c: (c.topic, c.id))
+    for conn in connections:
         if reader.is2:
             fmt = getattr(conn.ext, "serialization_format", "cdr")
             if fmt != "cdr":
@@ -219,7 +229,7 @@ def _rosbags_records(path: Path, writer: RosMcapWriter, stack: ExitStack) -> Ite
 
     def records() -> Iterator[_Record]:
         sequence: dict[int, int] = {}
-        for conn, timestamp, data in reader.messages():
+        for conn, timestamp, data in reader.messages(connections=connections):
             cid, convert = routes[(id(conn.owner), conn.id)]
             seq = sequence.get(cid, 0)
             sequence[cid] = seq + 1

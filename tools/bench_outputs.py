@@ -15,6 +15,7 @@ the ratio to the plain copy; deletes every file it wrote.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
 import sys
@@ -93,6 +94,11 @@ def bench(size_mb: int, repeats: int, workdir: Path) -> list[tuple[str, float, f
     def copy() -> None:
         shutil.copyfile(inp, out)
 
+    def copy_fsync() -> None:  # what MCAPOutput also does: make the bytes durable
+        shutil.copyfile(inp, out)
+        with open(out, "rb+") as f:
+            os.fsync(f.fileno())
+
     sha = file_sha256(inp)
 
     def write(compression: CompressionType):
@@ -103,7 +109,8 @@ def bench(size_mb: int, repeats: int, workdir: Path) -> list[tuple[str, float, f
                 o.add_plan(plan, T0 + 10**9)
         return run
 
-    cases = [("shutil.copyfile (baseline)", copy), ("file_sha256 (input hash)", lambda: file_sha256(inp)),
+    cases = [("shutil.copyfile (baseline)", copy), ("shutil.copyfile + fsync", copy_fsync),
+             ("file_sha256 (input hash)", lambda: file_sha256(inp)),
              ("MCAPOutput, chunks uncompressed", write(CompressionType.NONE)),
              ("MCAPOutput, chunks zstd", write(CompressionType.ZSTD))]
     times: dict[str, list[float]] = {name: [] for name, _ in cases}

@@ -382,3 +382,15 @@ def test_output_compression_follows_the_mcap_input(synthetic, tmp_path):
     _write_output(synthetic, plain, compression=CompressionType.NONE)
     assert compressions(plain) == {""}
     assert compressions(_write_output(plain, tmp_path / "b.mcap")) == {""}
+
+
+def test_reprocessing_an_output_replaces_its_plan_topics(synthetic, tmp_path):
+    first = _write_output(synthetic, tmp_path / "first.mcap", times=[T0 + SEC, T0 + 2 * SEC])
+    second = _write_output(first, tmp_path / "second.mcap", times=[T0 + 3 * SEC])
+    msgs, channels, metadata, _ = _raw(second, exclude_new=False)
+    assert sorted(m for m in msgs if m[0] not in NEW_TOPICS) == sorted(_raw(synthetic)[0])
+    assert sum(m[0] == PATH_TOPIC for m in msgs) == 1
+    with open(second, "rb") as f:
+        topics = [c.topic for c in make_reader(f).get_summary().channels.values()]
+    assert sorted(topics) == sorted(set(topics))  # one channel per topic
+    assert len(json.loads(metadata[METADATA_NAME]["plans"])) == 1
