@@ -21,7 +21,7 @@ record) has those replaced by the new plan's rather than duplicated; everything 
 
 Topics written (frame ``map``, header stamp = the plan's log time): ``/hexpath/path`` and
 ``/hexpath/grid_path`` (``nav_msgs/msg/Path``: smooth-path samples with yaw quaternions, grid-path
-cell centres; empty when the plan has none), ``/hexpath/hex_grid`` and ``/hexpath/search``
+cell centres; empty unless the plan succeeded), ``/hexpath/hex_grid`` and ``/hexpath/search``
 (``visualization_msgs/msg/MarkerArray``; each array starts with a DELETEALL so a replayed plan
 replaces the previous one). All four are latched (transient-local QoS).
 """
@@ -459,8 +459,6 @@ class MCAPOutput:
             inputs = [] if self.input_path is None else [self.input_path]
             if self.input_path is not None and not self.input_path.exists():
                 raise UnsupportedInput(self.input_path, "no such file or directory")
-            self._sha256 = (None if self.input_path is None
-                            else input_sha256 or file_sha256(self.input_path))
             if compression is None:
                 compression = _input_compression(self.input_path)
             stream = self._stack.enter_context(atomic_output(self.path, force=force, inputs=inputs))
@@ -468,6 +466,9 @@ class MCAPOutput:
             self._pending: Iterator[_Record] = iter(())
             if self.input_path is not None:
                 self._pending = self._open_input(self.input_path)
+            # hashed only once the output and the input are known to be usable
+            self._sha256 = (None if self.input_path is None
+                            else input_sha256 or file_sha256(self.input_path))
             self._next: _Record | None = next(self._pending, None)
             for topic, msgtype in ((PATH_TOPIC, _PATH_TYPE), (GRID_PATH_TOPIC, _PATH_TYPE),
                                    (HEX_GRID_TOPIC, _MARKERS_TYPE), (SEARCH_TOPIC, _MARKERS_TYPE)):
@@ -507,12 +508,14 @@ class MCAPOutput:
         t = int(log_time_ns)
         self._copy_until(t)
         w = self._writer
-        if result.smooth is not None:
-            sp = result.smooth
-            w.write(PATH_TOPIC, _path_msg(t, np.asarray(sp.x), np.asarray(sp.y), np.asarray(sp.yaw)), t)
-        else:
-            w.write(PATH_TOPIC, _path_msg(t, np.zeros(0), np.zeros(0), np.zeros(0)), t)
-        w.write(GRID_PATH_TOPIC, _path_msg(t, *_grid_path_arrays(result)), t)
+        # A path is only published for a successful plan (a failed plan's partial results are
+        # in the /hexpath/search markers); an empty Path tells a replay viewer there is none now.
+        none = np.zeros(0)
+        sp = result.smooth if result.ok else None
+        smooth_xyyaw = (none, none, none) if sp is None else (np.asarray(sp.x), np.asarray(sp.y), np.asarray(sp.yaw))
+        w.write(PATH_TOPIC, _path_msg(t, *smooth_xyyaw), t)
+        grid_xyyaw = _grid_path_arrays(result) if result.ok else (none, none, none)
+        w.write(GRID_PATH_TOPIC, _path_msg(t, *grid_xyyaw), t)
         w.write_cdr(HEX_GRID_TOPIC, _hex_grid_cdr(t, result.grid), t)
         w.write_cdr(SEARCH_TOPIC, _search_cdr(t, result), t)
         self._plans.append({

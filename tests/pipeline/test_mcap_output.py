@@ -394,3 +394,18 @@ def test_reprocessing_an_output_replaces_its_plan_topics(synthetic, tmp_path):
         topics = [c.topic for c in make_reader(f).get_summary().channels.values()]
     assert sorted(topics) == sorted(set(topics))  # one channel per topic
     assert len(json.loads(metadata[METADATA_NAME]["plans"])) == 1
+
+
+def test_failed_plan_publishes_no_path_but_shows_its_search(synthetic, tmp_path):
+    import dataclasses
+
+    from planner.results import Status
+
+    bad = dataclasses.replace(make_plan(), status=Status.SMOOTHING_FAILED, message="corridor too tight")
+    out = _write_output(synthetic, tmp_path / "out.mcap", plans=[bad])
+    assert [len(p.poses) for _, p in _decoded(out, PATH_TOPIC)] == [0]
+    assert [len(p.poses) for _, p in _decoded(out, GRID_PATH_TOPIC)] == [0]
+    ((_, search),) = _decoded(out, SEARCH_TOPIC)
+    assert "grid_path" in {m.ns for m in search.markers}
+    md = _raw(out)[2][METADATA_NAME]
+    assert json.loads(md["plans"])[0]["status"] == "SMOOTHING_FAILED"
