@@ -409,3 +409,24 @@ def test_failed_plan_publishes_no_path_but_shows_its_search(synthetic, tmp_path)
     assert "grid_path" in {m.ns for m in search.markers}
     md = _raw(out)[2][METADATA_NAME]
     assert json.loads(md["plans"])[0]["status"] == "SMOOTHING_FAILED"
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 9), min_size=1, max_size=5), st.text(max_size=5))
+def test_marker_splice_property(lengths, ns):
+    import dataclasses
+
+    from pipeline import mcap_output as mo
+
+    ts = typestore()
+    point = ts.types["geometry_msgs/msg/Point"]
+    specs = [mo._marker(T0 + n, ns * k, "LINE_LIST", (k, 0, 0), points=np.arange(3 * n, dtype=float).reshape(n, 3))
+             for k, n in enumerate(lengths)]
+    full = [dataclasses.replace(m, points=[point(*p) for p in pts.tolist()]) for m, pts in specs]
+    expected = bytes(ts.serialize_cdr(ts.types["visualization_msgs/msg/MarkerArray"](markers=full),
+                                      "visualization_msgs/msg/MarkerArray"))
+    assert mo._markers_cdr(specs) == expected

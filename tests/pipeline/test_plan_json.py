@@ -76,3 +76,26 @@ def test_write_refuses_existing_without_force(tmp_path, plan):
     assert p.read_text() == "old"
     write_plan_json(p, plan, config=CONFIG, force=True)
     assert json.loads(p.read_text())["status"] == "ok"
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=30))
+def test_smooth_path_floats_round_trip_exactly(values):
+    import dataclasses
+
+    plan = make_plan()
+    a = np.array(values)
+    smooth = dataclasses.replace(plan.smooth, s=a, x=a, y=a, yaw=a, kappa=a)
+    doc = plan_to_dict(dataclasses.replace(plan, smooth=smooth), config=CONFIG)
+    text = format_plan_json(doc)
+    back = json.loads(text)["smooth_path"]["kappa"]
+    for v, b in zip(values, back):
+        if np.isfinite(v):
+            assert b == v and not (b == 0 and str(b).startswith("-"))
+        else:
+            assert b is None
+    assert text == format_plan_json(plan_to_dict(dataclasses.replace(plan, smooth=smooth), config=CONFIG))
