@@ -27,6 +27,7 @@ from pipeline.mcap_output import (
     PATH_TOPIC,
     SEARCH_TOPIC,
     MCAPOutput,
+    file_sha256,
 )
 from pipeline.ros_mcap import RosMcapWriter, typestore
 from planner.results import TRACE_COLOURS, TraceState
@@ -430,3 +431,28 @@ def test_marker_splice_property(lengths, ns):
     expected = bytes(ts.serialize_cdr(ts.types["visualization_msgs/msg/MarkerArray"](markers=full),
                                       "visualization_msgs/msg/MarkerArray"))
     assert mo._markers_cdr(specs) == expected
+
+
+def test_rosbag2_folder_keeps_qos_and_bytes(tmp_path):
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.rosbag2 import Writer as Bag2Writer
+
+    ts = typestore()
+    forever = QosTime(sec=2147483647, nsec=4294967295)
+    latched = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+                  forever, forever, QosLiveliness.AUTOMATIC, forever, False)
+    bag = tmp_path / "bag"
+    with Bag2Writer(bag, version=8) as w:
+        c_map = w.add_connection("/map_info", "std_msgs/msg/String", typestore=ts, offered_qos_profiles=[latched])
+        c_n = w.add_connection("/count", "std_msgs/msg/Int32", typestore=ts)
+        w.write(c_map, T0, bytes(ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="m"), "std_msgs/msg/String")))
+        for i in range(5):
+            w.write(c_n, T0 + i, bytes(ts.serialize_cdr(ts.types["std_msgs/msg/Int32"](data=i), "std_msgs/msg/Int32")))
+    out = _write_output(bag, tmp_path / "out.mcap", times=[T0 + 2])
+    assert _rosbags_raw(out) == _rosbags_raw(bag)
+    _, channels, metadata, _ = _raw(out)
+    assert "durability: 1" in channels["/map_info"][1]["offered_qos_profiles"]
+    assert "offered_qos_profiles" not in channels["/count"][1]
+    assert metadata[METADATA_NAME]["input_sha256"] == file_sha256(bag)
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(bag.iterdir()))).hexdigest()
+    assert file_sha256(bag) == digest  # a folder hashes its files in name order
