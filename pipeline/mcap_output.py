@@ -469,7 +469,7 @@ class MCAPOutput:
             # hashed only once the output and the input are known to be usable
             self._sha256 = (None if self.input_path is None
                             else input_sha256 or file_sha256(self.input_path))
-            self._next: _Record | None = next(self._pending, None)
+            self._next: _Record | None = self._read_next()
             for topic, msgtype in ((PATH_TOPIC, _PATH_TYPE), (GRID_PATH_TOPIC, _PATH_TYPE),
                                    (HEX_GRID_TOPIC, _MARKERS_TYPE), (SEARCH_TOPIC, _MARKERS_TYPE)):
                 self._writer.add_topic(topic, msgtype, latched=True)
@@ -498,8 +498,14 @@ class MCAPOutput:
         while rec is not None and (log_time_ns is None or rec[0] <= log_time_ns):
             raw.add_message(channel_id=rec[1], log_time=rec[0], data=rec[4], publish_time=rec[2],
                             sequence=rec[3])
-            rec = next(self._pending, None)
+            rec = self._read_next()
         self._next = rec
+
+    def _read_next(self) -> _Record | None:
+        try:
+            return next(self._pending, None)
+        except Exception as exc:  # corruption found part-way through the input
+            raise UnsupportedInput(self.input_path, f"{type(exc).__name__}: {exc}") from exc
 
     def add_plan(self, result: PlanResult, log_time_ns: int) -> None:
         """Write a plan's four topics at ``log_time_ns`` (after the input messages up to then)."""

@@ -255,7 +255,14 @@ def test_unsupported_and_missing_input(tmp_path):
     corrupt.write_bytes(b"#ROSBAG V2.0\n" + b"\0" * 50)
     with pytest.raises(UnsupportedInput):
         MCAPOutput(tmp_path / "out.mcap", corrupt)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.bag", "notes.txt"]
+    good = tmp_path / "good.mcap"
+    _write_synthetic(good)
+    truncated = tmp_path / "truncated.mcap"  # a recorder that died: no summary, cut mid-chunk
+    truncated.write_bytes(good.read_bytes()[: good.stat().st_size * 2 // 3])
+    with pytest.raises(UnsupportedInput):
+        with MCAPOutput(tmp_path / "out.mcap", truncated) as o:
+            o.add_plan(make_plan(), T0 + SEC)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.bag", "good.mcap", "notes.txt", "truncated.mcap"]
 
 
 def test_without_input_writes_only_plan_topics(tmp_path):
