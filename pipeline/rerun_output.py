@@ -253,12 +253,12 @@ class RerunOutput:
         log_curvature(self.rec, result, log_time_ns)
 
     def close(self) -> None:
-        """Flush and finish the recording; publish the .rrd."""
+        """Finish the recording and publish the .rrd. Disconnecting flushes every sink; a viewer
+        that cannot be reached delays this by rerun's connect timeout but never loses the file."""
         if self._closed:
             return
         self._closed = True
         try:
-            self.rec.flush()
             self.rec.disconnect()  # drops the sinks: the file sink writes its footer and closes
         except BaseException as exc:
             if self._atomic is not None:
