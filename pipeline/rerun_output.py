@@ -56,8 +56,11 @@ _GRID_PATH_COLOUR = (0, 0, 0)
 
 
 def _colours(codes: np.ndarray) -> np.ndarray:
-    table = {int(c): class_colour(int(c)) for c in np.unique(codes)}
-    return np.array([table[int(c)] for c in codes], dtype=np.uint8).reshape(-1, 3)
+    """RGB (N, 3) uint8 of class codes (N,)."""
+    if len(codes) == 0:
+        return np.zeros((0, 3), dtype=np.uint8)
+    palette = np.array([class_colour(c) for c in range(int(codes.max()) + 1)], dtype=np.uint8)
+    return palette[codes]
 
 
 def blueprint() -> rrb.Blueprint:
@@ -95,7 +98,8 @@ def _log_cells(rec: rr.RecordingStream, entity: str, grid: HexGrid, cells: np.nd
     outlines = np.concatenate([corners, corners[:, :1]], axis=1)  # closed hexagons (N, 7, 2)
     rec.log(
         entity,
-        rr.LineStrips2D(list(outlines), colors=colours, radii=0.03 * grid.layout.r_c, draw_order=draw_order),
+        # one (N, 7, 2) array: rerun converts it in one go (a list of N arrays is ~40x slower)
+        rr.LineStrips2D(outlines, colors=colours, radii=0.03 * grid.layout.r_c, draw_order=draw_order),
         rr.Points2D(grid.layout.cell_to_world(cells) if len(cells) else np.zeros((0, 2)),
                     radii=grid.layout.r_c, colors=colours, class_ids=codes, draw_order=draw_order - 0.5),
         static=static,
@@ -151,7 +155,7 @@ def log_smooth_path(rec: rr.RecordingStream, result: PlanResult, *, static: bool
     kappa_mid = 0.5 * (np.asarray(sp.kappa[:-1]) + np.asarray(sp.kappa[1:]))
     colours = curvature_colours(kappa_mid, 1.0 / result.r_min)
     rec.log("world/plan/smooth_path",
-            rr.LineStrips2D(list(segments), colors=colours, radii=0.1 * result.grid.layout.r_c,
+            rr.LineStrips2D(segments, colors=colours, radii=0.1 * result.grid.layout.r_c,
                             draw_order=7.0),
             static=static)
 
