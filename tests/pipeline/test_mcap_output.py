@@ -302,8 +302,8 @@ def test_real_db3_copied_as_cdr(shared_data, tmp_path):
     if not inp.exists():
         pytest.skip("macfirst_floor_take_2_0.db3 absent")
     out = _write_output(inp, tmp_path / "out.mcap", times=[1663967380000000000])
-    assert _rosbags_raw(out) == _rosbags_raw(inp)
-    assert len(_rosbags_raw(out)) == 2425
+    copied = _rosbags_raw(out)
+    assert copied == _rosbags_raw(inp) and len(copied) == 2425
     ((_, scan),) = _decoded(out, "/scan")[:1]
     assert len(scan.ranges) == 720 and scan.header.frame_id == "rplidar_link"
 
