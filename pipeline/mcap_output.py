@@ -49,7 +49,7 @@ from hexgrid import HexGrid
 from planner.results import PlanResult, TraceState
 
 from .atomic import atomic_output
-from .errors import UnsupportedInput
+from .errors import CorruptLog, InputNotFound, UnsupportedInput
 from .hexdraw import class_colour, grid_classes, hex_triangles, trace_classes
 from .ros_mcap import LATCHED_QOS, RosMcapWriter, typestore
 
@@ -437,7 +437,10 @@ class MCAPOutput:
 
     Raises:
         OutputExists, OutputIsInput: see :func:`pipeline.atomic.atomic_output`.
+        InputNotFound: ``input_path`` does not exist.
         UnsupportedInput: the input is not a log hexpath can copy.
+        CorruptLog: the input cannot be read (also raised by :meth:`add_plan` / :meth:`close`
+            when the damage is found part-way through).
     """
 
     def __init__(
@@ -458,7 +461,7 @@ class MCAPOutput:
         try:
             inputs = [] if self.input_path is None else [self.input_path]
             if self.input_path is not None and not self.input_path.exists():
-                raise UnsupportedInput(self.input_path, "no such file or directory")
+                raise InputNotFound(self.input_path)
             if compression is None:
                 compression = _input_compression(self.input_path)
             stream = self._stack.enter_context(atomic_output(self.path, force=force, inputs=inputs))
@@ -489,7 +492,7 @@ class MCAPOutput:
         except UnsupportedInput:
             raise
         except Exception as exc:  # the readers raise their own errors (and asserts) on corrupt logs
-            raise UnsupportedInput(path, f"{type(exc).__name__}: {exc}") from exc
+            raise CorruptLog(path, f"{type(exc).__name__}: {exc}") from exc
 
     def _copy_until(self, log_time_ns: int | None) -> None:
         """Copy input messages with log time <= ``log_time_ns`` (all when None)."""
@@ -505,7 +508,7 @@ class MCAPOutput:
         try:
             return next(self._pending, None)
         except Exception as exc:  # corruption found part-way through the input
-            raise UnsupportedInput(self.input_path, f"{type(exc).__name__}: {exc}") from exc
+            raise CorruptLog(self.input_path, f"{type(exc).__name__}: {exc}") from exc
 
     def add_plan(self, result: PlanResult, log_time_ns: int) -> None:
         """Write a plan's four topics at ``log_time_ns`` (after the input messages up to then)."""

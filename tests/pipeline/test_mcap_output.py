@@ -19,7 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from hexgrid import CellState
-from pipeline.errors import OutputExists, OutputIsInput, UnsupportedInput
+from pipeline.errors import CorruptLog, InputNotFound, OutputExists, OutputIsInput, UnsupportedInput
 from pipeline.mcap_output import (
     GRID_PATH_TOPIC,
     HEX_GRID_TOPIC,
@@ -244,22 +244,25 @@ def test_bad_plan_mid_write_leaves_nothing(synthetic, tmp_path):
     assert list(out_dir.iterdir()) == []
 
 
-def test_unsupported_and_missing_input(tmp_path):
+def test_unsupported_missing_and_corrupt_input(tmp_path):
     junk = tmp_path / "notes.txt"
     junk.write_text("not a log")
-    for inp in (junk, tmp_path / "missing.mcap"):
-        with pytest.raises(UnsupportedInput) as err:
-            MCAPOutput(tmp_path / "out.mcap", inp)
-        assert err.value.path == inp
+    with pytest.raises(UnsupportedInput) as err:
+        MCAPOutput(tmp_path / "out.mcap", junk)
+    assert err.value.path == junk and "notes.txt" in str(err.value)
+    with pytest.raises(InputNotFound) as missing:
+        MCAPOutput(tmp_path / "out.mcap", tmp_path / "missing.mcap")
+    assert missing.value.path == tmp_path / "missing.mcap"
     corrupt = tmp_path / "corrupt.bag"
     corrupt.write_bytes(b"#ROSBAG V2.0\n" + b"\0" * 50)
-    with pytest.raises(UnsupportedInput):
+    with pytest.raises(CorruptLog) as bad:
         MCAPOutput(tmp_path / "out.mcap", corrupt)
+    assert bad.value.exit_code == 2 and "\n" not in str(bad.value)
     good = tmp_path / "good.mcap"
     _write_synthetic(good)
     truncated = tmp_path / "truncated.mcap"  # a recorder that died: no summary, cut mid-chunk
     truncated.write_bytes(good.read_bytes()[: good.stat().st_size * 2 // 3])
-    with pytest.raises(UnsupportedInput):
+    with pytest.raises(CorruptLog):
         with MCAPOutput(tmp_path / "out.mcap", truncated) as o:
             o.add_plan(make_plan(), T0 + SEC)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.bag", "good.mcap", "notes.txt", "truncated.mcap"]

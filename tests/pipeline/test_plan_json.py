@@ -9,7 +9,17 @@ import pytest
 
 from pipeline.errors import OutputExists
 from pipeline.plan_json import PLAN_SCHEMA, format_plan_json, plan_to_dict, write_plan_json
-from tests.pipeline.handmade import CELLS, CONFIG, TURNS, make_plan
+from tests.pipeline.handmade import CELLS, CONFIG, TURNS, make_failed_plan, make_plan
+
+@pytest.fixture
+def plan():
+    return make_plan()
+
+
+@pytest.fixture
+def failed_plan():
+    return make_failed_plan()
+
 
 KEYS = [
     "schema", "status", "message", "input", "grid", "start", "goal", "grid_path", "turns", "cost",
