@@ -79,7 +79,7 @@ def log_map(rec: rr.RecordingStream, *, raster: OccupancyRaster | None = None,
             points: np.ndarray | None = None, static: bool = True) -> None:
     """``world/map``: occupied raster cells (centres) and/or obstacle points (N, 2) in metres."""
     parts = []
-    radius = 0.5
+    radius = 0.05  # obstacle points: 5 cm dots
     if raster is not None:
         parts.append(raster_points(raster))
         radius = 0.5 * raster.resolution_m

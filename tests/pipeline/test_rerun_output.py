@@ -171,3 +171,13 @@ def test_rerun_cli_verifies_the_file(tmp_path):
     res = subprocess.run([exe, "rrd", "verify", str(_one_plan(tmp_path / "plan.rrd"))],
                          capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_map_from_points_and_raster(tmp_path):
+    path = tmp_path / "pts.rrd"
+    pts = np.random.default_rng(0).normal(size=(57, 2))
+    with RerunOutput(path) as out:
+        out.add_plan(make_plan(), points=pts, raster=RASTER)
+    (positions,) = _column(_chunks(path)["/world/map"], "Points2D:positions")
+    assert len(positions) == 20 + 57
+    np.testing.assert_allclose(np.array(positions[20:]), pts, rtol=1e-6)  # float32 in rerun
