@@ -5,6 +5,8 @@ and cost tables, then a ribbon smoother that plans circular arcs inside the chos
 feasibility certificate computed independently. Pure functions; no file I/O.
 """
 
+from .motion_model import MotionModel, c3_model, unconstrained_model
+from .primitives import PRIMITIVES, cost_table, format_primitive_table
 from .results import (
     Certificate,
     Endpoint,
@@ -17,11 +19,14 @@ from .results import (
     Status,
     TraceState,
 )
+from .search import search
 
 __all__ = [
+    "PRIMITIVES",
     "Certificate",
     "Endpoint",
     "GridPath",
+    "MotionModel",
     "PlanResult",
     "Pose",
     "SearchResult",
@@ -29,4 +34,9 @@ __all__ = [
     "SmoothPath",
     "Status",
     "TraceState",
+    "c3_model",
+    "cost_table",
+    "format_primitive_table",
+    "search",
+    "unconstrained_model",
 ]

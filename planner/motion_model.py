@@ -1,0 +1,197 @@
+"""Motion models: the turn-history automaton that the search kernel takes as input tables.
+
+A lifted search state is ``(cell, a)`` with ``a`` in ``[0, A)`` an automaton state that encodes
+what the constraint needs of the path's past: for case c3 the last direction and the last two
+turns (with "none yet" entries while the path is short). The kernel only reads the tables:
+
+* ``next_state[a, d]`` (int32): automaton state after a step in absolute direction ``d``, or -1
+  when that step is inadmissible;
+* ``step_kappa[a, d]`` (float64): Table II curvature cost of the window the step completes
+  (0 while the path has fewer cells than a window);
+* ``last_direction[a]`` (int32): direction of the last step, -1 for "no step yet".
+
+Models are built generically from a window length, an admissibility predicate on turn sequences
+and a cost function on complete windows, so longer windows (n > 5) plug in unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InvalidMotionModel
+from .primitives import cost_table, is_admissible, primitive_id
+
+#: An automaton state's meaning: (last direction or -1, the remembered turns, oldest first).
+StateLabel = tuple[int, tuple[int, ...]]
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """Admissible transitions and curvature costs of a turn-history automaton (see module doc).
+
+    ``heading_states[d]`` is the state of a virtual straight history in direction d (as if the
+    vehicle had arrived at the start driving straight in d); ``history_cells`` is how many trailing
+    path cells determine a lifted state (4 for c3); ``labels[a]`` says what state a means.
+    """
+
+    name: str
+    next_state: np.ndarray
+    step_kappa: np.ndarray
+    last_direction: np.ndarray
+    initial_state: int
+    heading_states: np.ndarray
+    history_cells: int
+    labels: tuple[StateLabel, ...]
+
+    def __post_init__(self) -> None:
+        ns = np.array(self.next_state, dtype=np.int32)
+        sk = np.array(self.step_kappa, dtype=np.float64)
+        ld = np.array(self.last_direction, dtype=np.int32)
+        hs = np.array(self.heading_states, dtype=np.int32)
+        if ns.ndim != 2 or ns.shape[1] != 6 or ns.shape[0] < 1:
+            raise InvalidMotionModel(f"next_state must have shape (A, 6), got {ns.shape}")
+        a = ns.shape[0]
+        if sk.shape != (a, 6) or ld.shape != (a,) or hs.shape != (6,) or len(self.labels) != a:
+            raise InvalidMotionModel("step_kappa (A,6), last_direction (A,), heading_states (6,) and labels must agree")
+        if ns.min() < -1 or ns.max() >= a:
+            raise InvalidMotionModel("next_state entries must be -1 or a state index")
+        if not np.all(np.isfinite(sk)) or sk.min() < 0:
+            raise InvalidMotionModel("step_kappa must be finite and >= 0")
+        if not (0 <= self.initial_state < a) or hs.min() < 0 or hs.max() >= a:
+            raise InvalidMotionModel("initial_state and heading_states must be state indices")
+        if self.history_cells < 1:
+            raise InvalidMotionModel("history_cells must be >= 1")
+        for arr, name in ((ns, "next_state"), (sk, "step_kappa"), (ld, "last_direction"), (hs, "heading_states")):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "initial_state", int(self.initial_state))
+
+    @property
+    def n_states(self) -> int:
+        """A, the number of automaton states."""
+        return int(self.next_state.shape[0])
+
+    @property
+    def tracks_direction(self) -> bool:
+        """True when every state reached by a step knows that step's direction (goal headings work)."""
+        stepped = np.unique(self.next_state[self.next_state >= 0])
+        return bool(np.all(self.last_direction[stepped] >= 0))
+
+    def start_state_with_heading(self, direction: int | None) -> int:
+        """Start state: ``initial_state`` without a heading, else the virtual straight history."""
+        if direction is None:
+            return self.initial_state
+        d = int(direction)
+        if not 0 <= d < 6:
+            raise ValueError(f"direction must be 0..5, got {direction!r}")
+        return int(self.heading_states[d])
+
+    def run(self, directions: Sequence[int], state: int | None = None) -> tuple[int, float]:
+        """Drive the automaton along step directions from ``state`` (default: initial).
+
+        Returns (final state, sum of step_kappa); the state is -1 as soon as a step is inadmissible
+        (the sum then covers the admissible prefix).
+        """
+        a = self.initial_state if state is None else int(state)
+        total = 0.0
+        for d in directions:
+            nxt = int(self.next_state[a, int(d)])
+            if nxt < 0:
+                return -1, total
+            total += float(self.step_kappa[a, int(d)])
+            a = nxt
+        return a, total
+
+
+def window_model(
+    name: str,
+    window_turns: int,
+    admissible: Callable[[tuple[int, ...]], bool],
+    window_cost: Callable[[tuple[int, ...]], float],
+) -> MotionModel:
+    """Build the automaton of a sliding-window constraint.
+
+    ``window_turns`` = n - 2 turns per n-cell window. A state remembers the last direction and the
+    last ``window_turns - 1`` turns. A step is admissible iff ``admissible`` accepts the turn
+    sequence of the window it completes (shorter at the path start, so the predicate must accept
+    prefixes of its own windows); its cost is ``window_cost`` of that window when complete, else 0.
+    States are numbered in breadth-first order from the no-history state, then the straight
+    histories, so the numbering is deterministic.
+    """
+    if window_turns < 1:
+        raise InvalidMotionModel(f"window_turns must be >= 1, got {window_turns}")
+    keep = window_turns - 1
+    initial: StateLabel = (-1, ())
+    straight = [(d, (0,) * keep) for d in range(6)]
+    index: dict[StateLabel, int] = {}
+    queue: list[StateLabel] = []
+    for label in [initial, *straight]:
+        if label not in index:
+            index[label] = len(queue)
+            queue.append(label)
+    rows: list[tuple[list[int], list[float]]] = []
+    head = 0
+    while head < len(queue):
+        last, turns = queue[head]
+        head += 1
+        nxt_row, cost_row = [-1] * 6, [0.0] * 6
+        for d in range(6):
+            if last < 0:
+                window: tuple[int, ...] = ()
+            else:
+                t = (d - last) % 6
+                window = (*turns, t - 6 if t > 3 else t)
+                if not admissible(window):
+                    continue
+            if len(window) == window_turns:
+                cost = float(window_cost(window))
+                cost_row[d] = cost
+            label = (d, window[-keep:] if keep else ())
+            if label not in index:
+                index[label] = len(queue)
+                queue.append(label)
+            nxt_row[d] = index[label]
+        rows.append((nxt_row, cost_row))
+    return MotionModel(
+        name=name,
+        next_state=np.array([r[0] for r in rows], dtype=np.int32),
+        step_kappa=np.array([r[1] for r in rows], dtype=np.float64),
+        last_direction=np.array([lab[0] for lab in queue], dtype=np.int32),
+        initial_state=index[initial],
+        heading_states=np.array([index[s] for s in straight], dtype=np.int32),
+        history_cells=window_turns + 1,
+        labels=tuple(queue),
+    )
+
+
+def c3_model(costs: str | Mapping[int, float] | np.ndarray = "curvature_penalty") -> MotionModel:
+    """The paper's n = 5, case c3 model with a Table II column name, a {1..9: cost} mapping, or a
+    (10,) array indexed by primitive ID (as :func:`planner.primitives.cost_table` returns)."""
+    if isinstance(costs, np.ndarray):
+        table = np.asarray(costs, dtype=np.float64)
+        if table.shape != (10,):
+            raise InvalidMotionModel(f"cost array must have shape (10,) indexed by ID, got {table.shape}")
+        table = cost_table({i: float(table[i]) for i in range(1, 10)})
+    else:
+        table = cost_table(costs)
+    return window_model("c3", 3, is_admissible, lambda w: table[primitive_id(w)])
+
+
+def unconstrained_model() -> MotionModel:
+    """The baseline: one state, any step to an adjacent free cell, zero curvature cost.
+
+    It does not remember directions, so start headings are ignored and goal headings unsupported.
+    """
+    return MotionModel(
+        name="unconstrained",
+        next_state=np.zeros((1, 6), dtype=np.int32),
+        step_kappa=np.zeros((1, 6)),
+        last_direction=np.array([-1], dtype=np.int32),
+        initial_state=0,
+        heading_states=np.zeros(6, dtype=np.int32),
+        history_cells=1,
+        labels=((-1, ()),),
+    )
