@@ -16,6 +16,7 @@ and a cost function on complete windows, so longer windows (n > 5) plug in uncha
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -177,7 +178,13 @@ def c3_model(costs: str | Mapping[int, float] | np.ndarray = "curvature_penalty"
         table = cost_table({i: float(table[i]) for i in range(1, 10)})
     else:
         table = cost_table(costs)
-    return window_model("c3", 3, is_admissible, lambda w: table[primitive_id(w)])
+    return _c3_from_costs(tuple(float(v) for v in table[1:]))
+
+
+@functools.lru_cache(maxsize=64)
+def _c3_from_costs(costs: tuple[float, ...]) -> MotionModel:
+    # models are immutable (read-only arrays), so one instance per cost table can be shared
+    return window_model("c3", 3, is_admissible, lambda w: costs[primitive_id(w) - 1])
 
 
 def unconstrained_model() -> MotionModel:
