@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 from collections.abc import Mapping, Sequence
 
@@ -17,11 +18,17 @@ import numpy as np
 from hexgrid import DIRECTIONS, CellState, Hex, HexGrid
 
 from .errors import PlannerError
-from .heuristics import HEURISTICS, heuristic_values
+from .heuristics import HEURISTICS, fill_heuristic
 from .motion_model import MotionModel, c3_model, unconstrained_model
 from .primitives import PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
+    C_BLOCKS,
+    C_COUNT,
+    C_EXPANSIONS,
+    C_GOAL,
+    C_HEAP,
+    C_STACK,
     FLAG_CLOSED,
     FLAG_DEAD,
     FLAG_FORBIDDEN,
@@ -32,6 +39,8 @@ from .search_kernel import (
     STATUS_FOUND,
     STATUS_GROW,
     astar_kernel,
+    fill_free,
+    release,
     trace_path,
 )
 
@@ -39,7 +48,16 @@ MODEL_NAMES: tuple[str, ...] = ("c3", "unconstrained")
 
 #: Expansions per kernel call between two clock checks (about 20-50 ms of work).
 _CHUNK = 1 << 17
-_INITIAL_HEAP = 1 << 12
+_INITIAL_HEAP = 1 << 14
+_INITIAL_BLOCKS = 1 << 12
+_LOCAL = threading.local()
+
+
+def _workspace() -> "_Workspace":
+    ws = getattr(_LOCAL, "workspace", None)
+    if ws is None:
+        ws = _LOCAL.workspace = _Workspace()
+    return ws
 
 
 class _Invalid(Exception):
@@ -115,8 +133,8 @@ def _directions_of(cells: np.ndarray) -> np.ndarray:
 
 def _forbidden_states(
     grid: HexGrid, model: MotionModel, forbidden: Sequence, start: tuple[int, int], start_state: int
-) -> list[int]:
-    """Lifted state indices of the forbidden windows (windows no path can use are skipped)."""
+) -> list[tuple[int, int]]:
+    """(flat cell, automaton state) of the forbidden windows (windows no path can use are skipped)."""
     out = []
     for k, window in enumerate(forbidden):
         try:
@@ -142,7 +160,7 @@ def _forbidden_states(
             a, _ = model.run(directions)
         if a < 0 or not grid.in_storage(cells[-1:])[0]:
             continue
-        out.append(int(grid.flat_index(cells[-1:])[0]) * model.n_states + a)
+        out.append((int(grid.flat_index(cells[-1:])[0]), a))
     return out
 
 
@@ -177,35 +195,135 @@ def grid_path_of(cells: np.ndarray) -> GridPath:
     return GridPath(cells=cells, directions=directions, turns=turns, primitive_ids=ids)
 
 
-def _trace(
-    grid: HexGrid, flags: np.ndarray, parent: np.ndarray, n_states: int, start: tuple[int, int], goal: tuple[int, int]
-) -> SearchTrace:
-    """Per-cell TraceState (Table I + dead) and parent -> child arrows of every expanded state."""
-    per_cell = flags.reshape(-1, n_states)
-    any_open = (per_cell == FLAG_OPEN).any(axis=1)
-    any_closed = (per_cell == FLAG_CLOSED).any(axis=1)
-    any_dead = (per_cell == FLAG_DEAD).any(axis=1)
-    shape = (grid.height + 2, grid.padded_width)
-    states = np.where(grid.states == CellState.FREE, TraceState.FREE, TraceState.OCCUPIED).astype(np.uint8)
-    inner = (slice(1, -1), slice(1, -1))
-    # a cell with an open state is OPEN; else DEAD when all its expanded states are dead; else CLOSED
-    closed = (any_closed | any_dead).reshape(shape)[inner]
-    dead = (any_dead & ~any_closed).reshape(shape)[inner]
-    opened = any_open.reshape(shape)[inner]
-    states[closed] = TraceState.CLOSED
-    states[dead] = TraceState.DEAD
-    states[opened] = TraceState.OPEN
-    states[start[1] - grid.r0, start[0] - grid.q0] = TraceState.START
-    states[goal[1] - grid.r0, goal[0] - grid.q0] = TraceState.TARGET
-    expanded = np.flatnonzero((flags == FLAG_CLOSED) | (flags == FLAG_DEAD))
-    expanded = expanded[parent[expanded] >= 0]
-    if len(expanded):
-        child = grid.cell_of_flat(expanded // n_states)
-        par = grid.cell_of_flat(parent[expanded] // n_states)
-        arrows = np.stack([par, child], axis=1)
-    else:
-        arrows = np.zeros((0, 2, 2), dtype=np.int64)
-    return SearchTrace(cell_states=states, arrows=arrows)
+class _Workspace:
+    """The kernel's mutable arrays, kept per thread and reused between searches.
+
+    Fresh large arrays cost page faults (with transparent huge pages, zeroing 2 MB at a time),
+    which dominated small searches on large maps, so the per-cell buffers (free mask, heuristic,
+    BFS queue, cell -> block map), the per-state pool and the heap live here. Invariant between
+    searches: ``cell_block`` is all -1 and ``flags`` all 0 (``end`` restores the touched part).
+    """
+
+    _KEEP_BYTES = 256 << 20  # drop the pool after a search that made it larger than this
+
+    def __init__(self) -> None:
+        self.cells_cap = 0
+        self.cell_block_all = np.empty(0, dtype=np.int32)
+        self.free_all = np.empty(0, dtype=np.bool_)
+        self.h_all = np.empty(0, dtype=np.float64)
+        self.queue_all = np.empty(0, dtype=np.int64)
+        self._new_pool(_INITIAL_BLOCKS * 67)
+        self.heap = [
+            np.empty(_INITIAL_HEAP, dtype=np.float64),
+            np.empty(_INITIAL_HEAP, dtype=np.float64),
+            np.empty(_INITIAL_HEAP, dtype=np.int64),
+            np.empty(_INITIAL_HEAP, dtype=np.int64),
+        ]
+        self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
+        self.f_current = np.zeros(1, dtype=np.float64)
+        self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.n_states = 1
+
+    def _new_pool(self, entries: int) -> None:
+        self.g_all = np.empty(entries, dtype=np.float64)
+        self.parent_all = np.empty(entries, dtype=np.int64)
+        self.flags_all = np.zeros(entries, dtype=np.uint8)
+        self.block_cell_all = np.empty(entries, dtype=np.int64)  # enough blocks even for A = 1
+
+    def begin(self, n_cells: int, n_states: int) -> None:
+        """Size the buffers for a grid of ``n_cells`` padded cells and a model of ``n_states``."""
+        if n_cells > self.cells_cap:
+            self.cells_cap = n_cells
+            self.cell_block_all = np.full(n_cells, -1, dtype=np.int32)
+            self.free_all = np.empty(n_cells, dtype=np.bool_)
+            self.h_all = np.empty(n_cells, dtype=np.float64)
+            self.queue_all = np.empty(n_cells, dtype=np.int64)
+        self.n_cells = n_cells
+        self.n_states = n_states
+        self.counters[:] = 0
+        self.counters[C_GOAL] = -1
+        self._views()
+
+    def _views(self) -> None:
+        n = self.n_cells
+        self.cell_block = self.cell_block_all[:n]
+        self.free = self.free_all[:n]
+        self.h = self.h_all[:n]
+        self.queue = self.queue_all[:n]
+        blocks = len(self.g_all) // self.n_states
+        self.block_cell = self.block_cell_all[:blocks]
+        self.g = self.g_all[: blocks * self.n_states]
+        self.parent = self.parent_all[: blocks * self.n_states]
+        self.flags = self.flags_all[: blocks * self.n_states]
+
+    def end(self) -> None:
+        """Restore the invariant (and drop an oversized pool)."""
+        release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
+        if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
+            self._new_pool(_INITIAL_BLOCKS * 67)
+            self.heap = [a[:_INITIAL_HEAP].copy() for a in self.heap]
+            self.stack = self.stack[:_INITIAL_HEAP].copy()
+
+    def state(self, flat: int, a: int) -> int:
+        """Pool index of lifted state (flat, a), handing out a block for a new cell."""
+        b = int(self.cell_block[flat])
+        if b < 0:
+            self.grow()
+            b = int(self.counters[C_BLOCKS])
+            self.cell_block[flat] = b
+            self.block_cell[b] = flat
+            self.counters[C_BLOCKS] += 1
+        return b * self.n_states + a
+
+    def push_start(self, node: int, h: float) -> None:
+        """Seed the empty heap with the start state (g = 0, so f = h)."""
+        hf, hh, hc, hn = self.heap
+        hf[0], hh[0], hc[0], hn[0] = h, h, 0, node
+        self.counters[C_HEAP] = 1
+        self.counters[C_COUNT] = 1
+        self.f_current[0] = -np.inf
+
+    def grow(self) -> None:
+        """Double the heap and/or the pool when the next expansion might not fit."""
+        if int(self.counters[C_HEAP]) + 6 > len(self.heap[0]):
+            self.heap = [np.concatenate([a, np.empty_like(a)]) for a in self.heap]
+        if int(self.counters[C_STACK]) + 6 > len(self.stack):
+            self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
+        if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
+            n = len(self.g_all)
+            self.g_all = np.concatenate([self.g_all, np.empty(n, dtype=np.float64)])
+            self.parent_all = np.concatenate([self.parent_all, np.empty(n, dtype=np.int64)])
+            self.flags_all = np.concatenate([self.flags_all, np.zeros(n, dtype=np.uint8)])
+            self.block_cell_all = np.concatenate([self.block_cell_all, np.empty(n, dtype=np.int64)])
+            self._views()
+
+    def trace(self, grid: HexGrid, start: tuple[int, int], goal: tuple[int, int]) -> SearchTrace:
+        """Per-cell TraceState (Table I + dead) and parent -> child arrows of every expanded state."""
+        n_blocks = int(self.counters[C_BLOCKS])
+        per_block = self.flags[: n_blocks * self.n_states].reshape(n_blocks, self.n_states)
+        cells = grid.cell_of_flat(self.block_cell[:n_blocks])
+        rows, cols = cells[:, 1] - grid.r0, cells[:, 0] - grid.q0
+        any_open = (per_block == FLAG_OPEN).any(axis=1)
+        any_closed = (per_block == FLAG_CLOSED).any(axis=1)
+        any_dead = (per_block == FLAG_DEAD).any(axis=1)
+        states = np.where(grid.states == CellState.FREE, TraceState.FREE, TraceState.OCCUPIED).astype(np.uint8)
+        # a cell with an open state is OPEN; else DEAD when all its expanded states are dead;
+        # else CLOSED when any state was expanded
+        code = np.full(n_blocks, TraceState.FREE, dtype=np.uint8)
+        code[any_closed | any_dead] = TraceState.CLOSED
+        code[any_dead & ~any_closed] = TraceState.DEAD
+        code[any_open] = TraceState.OPEN
+        touched = code != TraceState.FREE
+        states[rows[touched], cols[touched]] = code[touched]
+        states[start[1] - grid.r0, start[0] - grid.q0] = TraceState.START
+        states[goal[1] - grid.r0, goal[0] - grid.q0] = TraceState.TARGET
+        flags = self.flags[: n_blocks * self.n_states]
+        expanded = np.flatnonzero((flags == FLAG_CLOSED) | (flags == FLAG_DEAD))
+        expanded = expanded[self.parent[expanded] >= 0]
+        child = grid.cell_of_flat(self.block_cell[expanded // self.n_states])
+        par = grid.cell_of_flat(self.block_cell[self.parent[expanded] // self.n_states])
+        arrows = np.stack([par, child], axis=1).reshape(-1, 2, 2)
+        return SearchTrace(cell_states=states, arrows=arrows)
 
 
 def search(
@@ -265,78 +383,88 @@ def search(
     except _Invalid as exc:
         return _failure(exc.status, exc.message, heuristic_name, model_name, t0)
 
+    ws = _workspace()
+    ws.begin((grid.height + 2) * grid.padded_width, mm.n_states)
+    try:
+        return _run(ws, grid, mm, start_c, goal_c, start_state, goal_d, forbidden_states, heuristic, heuristic_name,
+                    w_n, w_kappa, timeout_s, trace, t0)  # fmt: skip
+    finally:
+        ws.end()
+
+
+def _run(
+    ws: _Workspace,
+    grid: HexGrid,
+    mm: MotionModel,
+    start_c: tuple[int, int],
+    goal_c: tuple[int, int],
+    start_state: int,
+    goal_d: int | None,
+    forbidden_states: list[tuple[int, int]],
+    heuristic: str,
+    heuristic_name: str,
+    w_n: float,
+    w_kappa: float,
+    timeout_s: float,
+    trace: bool,
+    t0: float,
+) -> SearchResult:
+    """The search proper on validated inputs, in the sized workspace ``ws``."""
     n_states = mm.n_states
-    free = grid.padded_states() == CellState.FREE
-    offsets = grid.neighbour_offsets()
-    h = heuristic_values(heuristic, grid, goal_c, w_n)
+    free, h = ws.free, ws.h
+    fill_free(grid.states, free)
+    fill_heuristic(heuristic, h, ws.queue, free, grid, goal_c, w_n)
     start_flat = int(grid.flat_index(np.array([start_c]))[0])
     goal_flat = int(grid.flat_index(np.array([goal_c]))[0])
     step_cost = w_n + w_kappa * mm.step_kappa
+    start_node = ws.state(start_flat, start_state)
+    for flat, a in forbidden_states:
+        ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
 
-    n_lifted = free.shape[0] * n_states
-    # np.zeros / np.empty map lazily, so only pages the search touches cost memory
-    flags = np.zeros(n_lifted, dtype=np.uint8)
-    g = np.empty(n_lifted, dtype=np.float64)
-    parent = np.empty(n_lifted, dtype=np.int64)
-    for s in forbidden_states:
-        flags[s] = FLAG_FORBIDDEN
-    start_node = start_flat * n_states + start_state
+    def fail(status: Status, message: str) -> SearchResult:
+        res = _failure(status, message, heuristic_name, mm.name, t0, int(ws.counters[C_EXPANSIONS]))
+        return dataclasses.replace(res, trace=ws.trace(grid, start_c, goal_c)) if trace else res
 
-    def fail(status: Status, message: str, expansions: int) -> SearchResult:
-        res = _failure(status, message, heuristic_name, mm.name, t0, expansions)
-        if trace:
-            tr = _trace(grid, flags, parent, n_states, start_c, goal_c)
-            res = dataclasses.replace(res, trace=tr)
-        return res
-
-    if flags[start_node] == FLAG_FORBIDDEN:
-        return fail(Status.NO_VALID_PATH, "the start state itself is forbidden", 0)
+    if ws.flags[start_node] == FLAG_FORBIDDEN:
+        return fail(Status.NO_VALID_PATH, "the start state itself is forbidden")
     if not np.isfinite(h[start_flat]):
-        return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}", 0)
+        return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
-    cap = _INITIAL_HEAP
-    hf = np.empty(cap, dtype=np.float64)
-    hh = np.empty(cap, dtype=np.float64)
-    hc = np.empty(cap, dtype=np.int64)
-    hn = np.empty(cap, dtype=np.int64)
-    hf[0], hh[0], hc[0], hn[0] = h[start_flat], h[start_flat], 0, start_node
-    counters = np.array([1, 1, 0, -1], dtype=np.int64)
-    assert len(counters) == N_COUNTERS
-    g[start_node] = 0.0
-    parent[start_node] = -1
-    flags[start_node] = FLAG_OPEN
+    ws.g[start_node] = 0.0
+    ws.parent[start_node] = -1
+    ws.flags[start_node] = FLAG_OPEN
+    ws.push_start(start_node, float(h[start_flat]))
+    offsets = grid.neighbour_offsets()
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
             free, offsets, mm.next_state, step_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
-            g, parent, flags, hf, hh, hc, hn, counters, _CHUNK,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, *ws.heap, ws.stack, ws.f_current, ws.counters,
+            _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
-            cap *= 2
-            hf, hh, hc, hn = (np.concatenate([a, np.empty_like(a)]) for a in (hf, hh, hc, hn))
+            ws.grow()
             continue
         if status == STATUS_BUDGET and time.perf_counter() < deadline:
             continue
         break
-    expansions = int(counters[2])
+    expansions = int(ws.counters[C_EXPANSIONS])
     if status == STATUS_BUDGET:
-        return fail(Status.TIMEOUT, f"no path within the timeout of {timeout_s:g} s ({expansions} expansions)", expansions)
+        return fail(Status.TIMEOUT, f"no path within the timeout of {timeout_s:g} s ({expansions} expansions)")
     if status == STATUS_EXHAUSTED:
         return fail(
             Status.NO_VALID_PATH,
             f"no admissible path from {start_c} to {goal_c} under model {mm.name} ({expansions} expansions)",
-            expansions,
         )
     assert status == STATUS_FOUND
 
-    nodes = trace_path(parent, int(counters[3]))
-    cells = grid.cell_of_flat(nodes // n_states)
+    nodes = trace_path(ws.parent, int(ws.counters[C_GOAL]))
+    cells = grid.cell_of_flat(ws.block_cell[nodes // n_states])
     path = grid_path_of(cells)
     # cost split recomputed along the path from the model tables
     _, kappa_sum = mm.run(path.directions, start_state)
-    steps = len(path.directions)
-    cost_cells = w_n * steps
+    cost_cells = w_n * len(path.directions)
     cost_curv = w_kappa * kappa_sum
     return SearchResult(
         status=Status.OK,
@@ -349,5 +477,5 @@ def search(
         time_s=time.perf_counter() - t0,
         heuristic=heuristic_name,
         model=mm.name,
-        trace=_trace(grid, flags, parent, n_states, start_c, goal_c) if trace else None,
+        trace=ws.trace(grid, start_c, goal_c) if trace else None,
     )

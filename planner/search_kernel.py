@@ -1,12 +1,18 @@
 """The numba A* kernel over flat arrays (house-style principle 7: the kernel owns arithmetic only).
 
-Lifted state index ``s = flat_cell * A + a`` (flat_cell in the grid's padded view, a the automaton
-state of the motion model). Per lifted state the caller allocates ``g`` (float64), ``parent``
-(int64, -1 = none) and ``flags`` (uint8, see the FLAG_* constants); the open list is an array
-binary heap keyed by (f, h, insertion counter), so ties pop deterministically, deeper states
-(smaller h) first. The kernel is resumable: it returns after ``budget`` expansions or when the
-heap might overflow, with all its state in the caller's arrays, so Python can check the clock
-and grow the heap between calls.
+A lifted state is ``(flat_cell, a)``: flat_cell in the grid's padded view, ``a`` the automaton
+state of the motion model (A states). Per-state data lives in a *pool* of blocks of A entries,
+one block per cell the search has touched: ``cell_block[flat_cell]`` is the block (-1 = none yet),
+``block_cell[block]`` its cell, and the pool index of a state is ``block * A + a``. Blocks are
+handed out in the order cells are reached, so memory is proportional to the explored region (not
+to cells x A) and stays dense, which avoids page-fault storms on large maps. Per pool entry the
+caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
+FLAG_* below, zero-initialised).
+
+The open list is an array binary heap keyed by (f, h, insertion counter), so ties pop
+deterministically, deeper states (smaller h) first. The kernel is resumable: it returns after
+``budget`` expansions, or when the heap or the pool might overflow, with all its state in the
+caller's arrays, so Python can check the clock and grow arrays between calls.
 """
 
 from __future__ import annotations
@@ -23,44 +29,39 @@ FLAG_FORBIDDEN = 4  # never used (set by the caller before the search)
 STATUS_FOUND = 0
 STATUS_EXHAUSTED = 1  # open list empty: no path
 STATUS_BUDGET = 2  # expansion budget of this call used up; call again
-STATUS_GROW = 3  # the heap needs more room; grow it and call again
+STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 
-# counters[]: 0 heap size, 1 insertion counter, 2 expansions, 3 goal lifted state
-N_COUNTERS = 4
-
-
-@njit(cache=True, inline="always")
-def _less(hf, hh, hc, i, j):
-    if hf[i] != hf[j]:
-        return hf[i] < hf[j]
-    if hh[i] != hh[j]:
-        return hh[i] < hh[j]
-    return hc[i] < hc[j]
+# counters[]: heap size, insertion counter, expansions, goal pool index, blocks in use, stack size
+C_HEAP, C_COUNT, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4, 5
+N_COUNTERS = 6
 
 
 @njit(cache=True, inline="always")
-def _swap(hf, hh, hc, hn, i, j):
-    hf[i], hf[j] = hf[j], hf[i]
-    hh[i], hh[j] = hh[j], hh[i]
-    hc[i], hc[j] = hc[j], hc[i]
-    hn[i], hn[j] = hn[j], hn[i]
+def _before(f1, h1, c1, f2, h2, c2):
+    if f1 != f2:
+        return f1 < f2
+    if h1 != h2:
+        return h1 < h2
+    return c1 < c2
 
 
 @njit(cache=True)
 def heap_push(hf, hh, hc, hn, size, f, h, count, node):
-    """Insert (f, h, count) -> node at position ``size``; returns the new size."""
+    """Insert (f, h, count) -> node into the heap of ``size`` entries; returns the new size."""
     i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if not _before(f, h, count, hf[p], hh[p], hc[p]):
+            break
+        hf[i] = hf[p]
+        hh[i] = hh[p]
+        hc[i] = hc[p]
+        hn[i] = hn[p]
+        i = p
     hf[i] = f
     hh[i] = h
     hc[i] = count
     hn[i] = node
-    while i > 0:
-        p = (i - 1) >> 1
-        if _less(hf, hh, hc, i, p):
-            _swap(hf, hh, hc, hn, i, p)
-            i = p
-        else:
-            break
     return size + 1
 
 
@@ -70,24 +71,29 @@ def heap_pop(hf, hh, hc, hn, size):
     node = hn[0]
     size -= 1
     if size > 0:
-        hf[0] = hf[size]
-        hh[0] = hh[size]
-        hc[0] = hc[size]
-        hn[0] = hn[size]
+        f = hf[size]
+        h = hh[size]
+        c = hc[size]
+        n = hn[size]
         i = 0
         while True:
-            left = 2 * i + 1
-            if left >= size:
+            child = 2 * i + 1
+            if child >= size:
                 break
-            best = left
-            right = left + 1
-            if right < size and _less(hf, hh, hc, right, left):
-                best = right
-            if _less(hf, hh, hc, best, i):
-                _swap(hf, hh, hc, hn, i, best)
-                i = best
-            else:
+            right = child + 1
+            if right < size and _before(hf[right], hh[right], hc[right], hf[child], hh[child], hc[child]):
+                child = right
+            if not _before(hf[child], hh[child], hc[child], f, h, c):
                 break
+            hf[i] = hf[child]
+            hh[i] = hh[child]
+            hc[i] = hc[child]
+            hn[i] = hn[child]
+            i = child
+        hf[i] = f
+        hh[i] = h
+        hc[i] = c
+        hn[i] = n
     return node, size
 
 
@@ -101,6 +107,8 @@ def astar_kernel(
     h,
     goal_flat,
     goal_direction,
+    cell_block,
+    block_cell,
     g,
     parent,
     flags,
@@ -108,41 +116,61 @@ def astar_kernel(
     hh,
     hc,
     hn,
+    stack,
+    f_current,
     counters,
     budget,
 ):
-    """Run A* until found, exhausted, ``budget`` more expansions, or the heap is nearly full.
+    """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
     free (P,) bool padded free mask; offsets (6,) int64 flat neighbour offsets; next_state (A, 6)
     int32; step_cost (A, 6) float64 = w_n + w_kappa * step_kappa; last_direction (A,) int32;
     h (P,) float64 heuristic (inf = cannot reach the goal); goal_direction -1 for any.
-    g, parent, flags (P * A,) per lifted state; hf, hh (C,) float64, hc, hn (C,) int64 the heap;
-    counters (N_COUNTERS,) int64 carried between calls. Returns a STATUS_* code; on FOUND the goal
-    lifted state is in counters[3].
+    cell_block (P,) int32; block_cell (B,) int64; g, parent, flags (B * A,) the pool;
+    hf, hh (C,) float64, hc, hn (C,) int64 the heap; stack (S,) int64 the LIFO of states whose f
+    equals ``f_current[0]``, the f of the last state taken from the heap; counters (N_COUNTERS,)
+    int64 carried between calls. Returns a STATUS_* code; on FOUND the goal pool index is
+    counters[C_GOAL].
+
+    States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
+    are expanded next: with a consistent heuristic their g is already final and no open state has
+    a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
+    on straight runs, where f stays constant.
     """
     n_states = next_state.shape[0]
-    capacity = hf.shape[0]
-    size = counters[0]
-    count = counters[1]
-    expansions = counters[2]
+    heap_cap = hf.shape[0]
+    stack_cap = stack.shape[0]
+    block_cap = block_cell.shape[0]
+    n_stack = counters[C_STACK]
+    f_cur = f_current[0]
+    size = counters[C_HEAP]
+    count = counters[C_COUNT]
+    expansions = counters[C_EXPANSIONS]
+    n_blocks = counters[C_BLOCKS]
     stop = expansions + budget
     status = STATUS_EXHAUSTED
-    while size > 0:
+    while size > 0 or n_stack > 0:
         if expansions >= stop:
             status = STATUS_BUDGET
             break
-        if size + 6 > capacity:
+        if size + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
             status = STATUS_GROW
             break
-        node, size = heap_pop(hf, hh, hc, hn, size)
+        if n_stack > 0:
+            n_stack -= 1
+            node = stack[n_stack]
+        else:
+            f_cur = hf[0]
+            node, size = heap_pop(hf, hh, hc, hn, size)
         if flags[node] != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
         flags[node] = FLAG_CLOSED
         expansions += 1
-        cell = node // n_states
-        a = node - cell * n_states
+        block = node // n_states
+        a = node - block * n_states
+        cell = block_cell[block]
         if cell == goal_flat and (goal_direction < 0 or last_direction[a] == goal_direction):
-            counters[3] = node
+            counters[C_GOAL] = node
             status = STATUS_FOUND
             break
         g_node = g[node]
@@ -154,29 +182,46 @@ def astar_kernel(
             c2 = cell + offsets[d]
             if not free[c2]:
                 continue
-            n2 = c2 * n_states + a2
-            f2 = flags[n2]
-            if f2 == FLAG_FORBIDDEN:
-                continue
+            b2 = cell_block[c2]
+            n2 = b2 * n_states + a2
+            fl = FLAG_UNSEEN
+            if b2 >= 0:
+                fl = flags[n2]
+                if fl == FLAG_FORBIDDEN:
+                    continue
             has_successor = True
-            if f2 >= FLAG_CLOSED:
+            if fl >= FLAG_CLOSED:
                 continue
             hv = h[c2]
             if hv == np.inf:
                 continue
             g2 = g_node + step_cost[a, d]
-            if f2 == FLAG_OPEN and g2 >= g[n2]:
+            if fl == FLAG_OPEN and g2 >= g[n2]:
                 continue
+            if b2 < 0:  # first visit of this cell: hand out the next block
+                b2 = n_blocks
+                cell_block[c2] = b2
+                block_cell[b2] = c2
+                n_blocks += 1
+                n2 = b2 * n_states + a2
             g[n2] = g2
             parent[n2] = node
             flags[n2] = FLAG_OPEN
-            size = heap_push(hf, hh, hc, hn, size, g2 + hv, hv, count, n2)
-            count += 1
+            f2 = g2 + hv
+            if f2 <= f_cur:
+                stack[n_stack] = n2
+                n_stack += 1
+            else:
+                size = heap_push(hf, hh, hc, hn, size, f2, hv, count, n2)
+                count += 1
         if not has_successor:
             flags[node] = FLAG_DEAD
-    counters[0] = size
-    counters[1] = count
-    counters[2] = expansions
+    counters[C_HEAP] = size
+    counters[C_COUNT] = count
+    counters[C_EXPANSIONS] = expansions
+    counters[C_BLOCKS] = n_blocks
+    counters[C_STACK] = n_stack
+    f_current[0] = f_cur
     return status
 
 
@@ -205,8 +250,71 @@ def bfs_steps(free, offsets, source):
 
 
 @njit(cache=True)
+def fill_free(states, out):
+    """Padded free mask of a (height, width) CellState array into ``out`` ((height+2)*(width+2),
+    bool): True exactly for FREE (0) cells; the border is False."""
+    height, width = states.shape
+    pw = width + 2
+    out[:] = False
+    for row in range(height):
+        base = (row + 1) * pw + 1
+        for col in range(width):
+            out[base + col] = states[row, col] == 0
+
+
+@njit(cache=True, inline="always")
+def _euclid(flat, pw, q0, r0, goal_q, goal_r):
+    row = flat // pw
+    dr = float(row - 1 + r0 - goal_r)
+    x = float(flat - row * pw - 1 + q0 - goal_q) + 0.5 * dr
+    y = 0.8660254037844386 * dr  # sqrt(3) / 2
+    return np.sqrt(x * x + y * y)
+
+
+@njit(cache=True)
+def fill_euclidean(out, width, q0, r0, goal_q, goal_r, w_n):
+    """``w_n`` x centre distance to the goal in units of 2 r_c for every padded cell, into out."""
+    pw = width + 2
+    for flat in range(out.shape[0]):
+        out[flat] = w_n * _euclid(flat, pw, q0, r0, goal_q, goal_r)
+
+
+@njit(cache=True)
+def fill_obstacle_aware(out, queue, free, offsets, goal_flat, width, q0, r0, goal_q, goal_r, w_n):
+    """``w_n`` x max(unit-step hex BFS distance from the goal through free cells, euclidean) into
+    out; inf where the goal is unreachable. ``queue`` is scratch of at least len(out) int64."""
+    pw = width + 2
+    out[:] = np.inf
+    out[goal_flat] = 0.0
+    queue[0] = goal_flat
+    head = 0
+    tail = 1
+    while head < tail:
+        c = queue[head]
+        head += 1
+        dc = out[c] + 1.0
+        for d in range(6):
+            c2 = c + offsets[d]
+            if free[c2] and out[c2] == np.inf:
+                out[c2] = dc
+                queue[tail] = c2
+                tail += 1
+    for k in range(tail):
+        c = queue[k]
+        out[c] = w_n * max(out[c], _euclid(c, pw, q0, r0, goal_q, goal_r))
+
+
+@njit(cache=True)
+def release(cell_block, block_cell, flags, n_blocks, n_states):
+    """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
+    for b in range(n_blocks):
+        cell_block[block_cell[b]] = -1
+    flags[: n_blocks * n_states] = 0
+
+
+@njit(cache=True)
 def trace_path(parent, goal_node):
-    """Lifted states from the start to ``goal_node`` following parent pointers (int64 array)."""
+    """Pool indices from the start to ``goal_node`` following parent pointers (int64 array)."""
     length = 1
     s = goal_node
     while parent[s] >= 0:
