@@ -19,8 +19,9 @@ HEURISTICS: tuple[str, ...] = ("euclidean", "obstacle_aware")
 def euclidean(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarray:
     """The paper's heuristic: ``w_n`` x centre distance to the goal in units of ``2 r_c``.
 
-    Returns float64 (P,) over the padded flat view (P = (height + 2) * (width + 2)); the
-    layout's rotation does not change lengths, so it is computed in axial units.
+    Returns float64 (P,) over the padded flat view (P = (height + 2) * (width + 2)), ``inf`` on
+    cells that are not free (never entered); the layout's rotation does not change lengths, so
+    it is computed in axial units.
     """
     out = np.empty((grid.height + 2) * grid.padded_width, dtype=np.float64)
     fill_heuristic("euclidean", out, np.empty(0, np.int64), None, grid, goal, w_n)
@@ -50,11 +51,11 @@ def fill_heuristic(
     int64 scratch (obstacle_aware only), ``free`` the padded free mask (computed when None).
     Raises ValueError for an unknown name."""
     gq, gr = int(goal[0]), int(goal[1])
+    if free is None:
+        free = grid.padded_states() == CellState.FREE
     if name == "euclidean":
-        fill_euclidean(out, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
+        fill_euclidean(out, free, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
     elif name == "obstacle_aware":
-        if free is None:
-            free = grid.padded_states() == CellState.FREE
         goal_flat = int(grid.flat_index(np.array([goal]))[0])
         fill_obstacle_aware(
             out, queue, free, grid.neighbour_offsets(), goal_flat, grid.width, grid.q0, grid.r0, gq, gr, float(w_n)

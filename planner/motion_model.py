@@ -119,8 +119,8 @@ def window_model(
     last ``window_turns - 1`` turns. A step is admissible iff ``admissible`` accepts the turn
     sequence of the window it completes (shorter at the path start, so the predicate must accept
     prefixes of its own windows); its cost is ``window_cost`` of that window when complete, else 0.
-    States are numbered in breadth-first order from the no-history state, then the straight
-    histories, so the numbering is deterministic.
+    States are numbered by (last direction, remembered turns), the no-history state first, so
+    the numbering is deterministic.
     """
     if window_turns < 1:
         raise InvalidMotionModel(f"window_turns must be >= 1, got {window_turns}")
@@ -156,15 +156,21 @@ def window_model(
                 queue.append(label)
             nxt_row[d] = index[label]
         rows.append((nxt_row, cost_row))
+    # number states by (last direction, history): the successors of one step share the last
+    # direction, so their per-state data in the kernel's pool sits in one or two cache lines
+    order = sorted(range(len(queue)), key=lambda k: (queue[k][0], len(queue[k][1]), queue[k][1]))
+    new_id = np.empty(len(order), dtype=np.int32)
+    new_id[order] = np.arange(len(order), dtype=np.int32)
+    nxt = np.array([rows[k][0] for k in order], dtype=np.int32)
     return MotionModel(
         name=name,
-        next_state=np.array([r[0] for r in rows], dtype=np.int32),
-        step_kappa=np.array([r[1] for r in rows], dtype=np.float64),
-        last_direction=np.array([lab[0] for lab in queue], dtype=np.int32),
-        initial_state=index[initial],
-        heading_states=np.array([index[s] for s in straight], dtype=np.int32),
+        next_state=np.where(nxt >= 0, new_id[np.maximum(nxt, 0)], -1).astype(np.int32),
+        step_kappa=np.array([rows[k][1] for k in order], dtype=np.float64),
+        last_direction=np.array([queue[k][0] for k in order], dtype=np.int32),
+        initial_state=int(new_id[index[initial]]),
+        heading_states=np.array([new_id[index[s]] for s in straight], dtype=np.int32),
         history_cells=window_turns + 1,
-        labels=tuple(queue),
+        labels=tuple(queue[k] for k in order),
     )
 
 

@@ -24,7 +24,6 @@ from .primitives import PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
     C_BLOCKS,
-    C_COUNT,
     C_EXPANSIONS,
     C_GOAL,
     C_HEAP,
@@ -187,11 +186,12 @@ def grid_path_of(cells: np.ndarray) -> GridPath:
     directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
     turns = (np.diff(directions) % 6).astype(np.int64)
     turns[turns > 3] -= 6
-    ids = np.zeros(max(len(turns) - 2, 0), dtype=np.int64)
-    for i in range(len(ids)):
-        w = turns[i : i + 3]
-        if np.all(np.abs(w) <= 1):
-            ids[i] = PRIMITIVE_ID_OF_TRIPLE[w[0] + 1, w[1] + 1, w[2] + 1]
+    n_windows = max(len(turns) - 2, 0)
+    windows = np.stack([turns[k : k + n_windows] for k in range(3)], axis=1)
+    ok = np.all(np.abs(windows) <= 1, axis=1)
+    ids = np.zeros(n_windows, dtype=np.int64)
+    w = windows[ok] + 1
+    ids[ok] = PRIMITIVE_ID_OF_TRIPLE[w[:, 0], w[:, 1], w[:, 2]]
     return GridPath(cells=cells, directions=directions, turns=turns, primitive_ids=ids)
 
 
@@ -213,12 +213,8 @@ class _Workspace:
         self.h_all = np.empty(0, dtype=np.float64)
         self.queue_all = np.empty(0, dtype=np.int64)
         self._new_pool(_INITIAL_BLOCKS * 67)
-        self.heap = [
-            np.empty(_INITIAL_HEAP, dtype=np.float64),
-            np.empty(_INITIAL_HEAP, dtype=np.float64),
-            np.empty(_INITIAL_HEAP, dtype=np.int64),
-            np.empty(_INITIAL_HEAP, dtype=np.int64),
-        ]
+        self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
+        self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
@@ -261,7 +257,8 @@ class _Workspace:
         release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
         if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
             self._new_pool(_INITIAL_BLOCKS * 67)
-            self.heap = [a[:_INITIAL_HEAP].copy() for a in self.heap]
+            self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
+            self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
             self.stack = self.stack[:_INITIAL_HEAP].copy()
 
     def state(self, flat: int, a: int) -> int:
@@ -277,16 +274,16 @@ class _Workspace:
 
     def push_start(self, node: int, h: float) -> None:
         """Seed the empty heap with the start state (g = 0, so f = h)."""
-        hf, hh, hc, hn = self.heap
-        hf[0], hh[0], hc[0], hn[0] = h, h, 0, node
+        self.heap_keys[0] = (h, h)
+        self.heap_nodes[0] = node
         self.counters[C_HEAP] = 1
-        self.counters[C_COUNT] = 1
         self.f_current[0] = -np.inf
 
     def grow(self) -> None:
         """Double the heap and/or the pool when the next expansion might not fit."""
-        if int(self.counters[C_HEAP]) + 6 > len(self.heap[0]):
-            self.heap = [np.concatenate([a, np.empty_like(a)]) for a in self.heap]
+        if int(self.counters[C_HEAP]) + 6 > len(self.heap_nodes):
+            self.heap_keys = np.concatenate([self.heap_keys, np.empty_like(self.heap_keys)])
+            self.heap_nodes = np.concatenate([self.heap_nodes, np.empty_like(self.heap_nodes)])
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
@@ -439,9 +436,9 @@ def _run(
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            free, offsets, mm.next_state, step_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, *ws.heap, ws.stack, ws.f_current, ws.counters,
-            _CHUNK,
+            offsets, mm.next_state, step_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
+            ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
             ws.grow()

@@ -9,8 +9,8 @@ to cells x A) and stays dense, which avoids page-fault storms on large maps. Per
 caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
 FLAG_* below, zero-initialised).
 
-The open list is an array binary heap keyed by (f, h, insertion counter), so ties pop
-deterministically, deeper states (smaller h) first. The kernel is resumable: it returns after
+The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
+h) first and everything is deterministic. The kernel is resumable: it returns after
 ``budget`` expansions, or when the heap or the pool might overflow, with all its state in the
 caller's arrays, so Python can check the clock and grow arrays between calls.
 """
@@ -31,49 +31,43 @@ STATUS_EXHAUSTED = 1  # open list empty: no path
 STATUS_BUDGET = 2  # expansion budget of this call used up; call again
 STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 
-# counters[]: heap size, insertion counter, expansions, goal pool index, blocks in use, stack size
-C_HEAP, C_COUNT, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4, 5
-N_COUNTERS = 6
+# counters[]: heap size, expansions, goal pool index, blocks in use, stack size
+C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
+N_COUNTERS = 5
 
 
 @njit(cache=True, inline="always")
-def _before(f1, h1, c1, f2, h2, c2):
-    if f1 != f2:
-        return f1 < f2
-    if h1 != h2:
-        return h1 < h2
-    return c1 < c2
+def _before(f1, h1, f2, h2):
+    return f1 < f2 or (f1 == f2 and h1 < h2)
 
 
 @njit(cache=True)
-def heap_push(hf, hh, hc, hn, size, f, h, count, node):
-    """Insert (f, h, count) -> node into the heap of ``size`` entries; returns the new size."""
+def heap_push(hk, hn, size, f, h, node):
+    """Insert key (f, h) -> node into the heap of ``size`` entries; returns the new size.
+    ``hk`` (C, 2) float64 keys (interleaved, one cache line per comparison), ``hn`` (C,) nodes."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if not _before(f, h, count, hf[p], hh[p], hc[p]):
+        if not _before(f, h, hk[p, 0], hk[p, 1]):
             break
-        hf[i] = hf[p]
-        hh[i] = hh[p]
-        hc[i] = hc[p]
+        hk[i, 0] = hk[p, 0]
+        hk[i, 1] = hk[p, 1]
         hn[i] = hn[p]
         i = p
-    hf[i] = f
-    hh[i] = h
-    hc[i] = count
+    hk[i, 0] = f
+    hk[i, 1] = h
     hn[i] = node
     return size + 1
 
 
 @njit(cache=True)
-def heap_pop(hf, hh, hc, hn, size):
+def heap_pop(hk, hn, size):
     """Remove the minimum; returns (node, new size). ``size`` must be > 0."""
     node = hn[0]
     size -= 1
     if size > 0:
-        f = hf[size]
-        h = hh[size]
-        c = hc[size]
+        f = hk[size, 0]
+        h = hk[size, 1]
         n = hn[size]
         i = 0
         while True:
@@ -81,25 +75,22 @@ def heap_pop(hf, hh, hc, hn, size):
             if child >= size:
                 break
             right = child + 1
-            if right < size and _before(hf[right], hh[right], hc[right], hf[child], hh[child], hc[child]):
+            if right < size and _before(hk[right, 0], hk[right, 1], hk[child, 0], hk[child, 1]):
                 child = right
-            if not _before(hf[child], hh[child], hc[child], f, h, c):
+            if not _before(hk[child, 0], hk[child, 1], f, h):
                 break
-            hf[i] = hf[child]
-            hh[i] = hh[child]
-            hc[i] = hc[child]
+            hk[i, 0] = hk[child, 0]
+            hk[i, 1] = hk[child, 1]
             hn[i] = hn[child]
             i = child
-        hf[i] = f
-        hh[i] = h
-        hc[i] = c
+        hk[i, 0] = f
+        hk[i, 1] = h
         hn[i] = n
     return node, size
 
 
 @njit(cache=True)
 def astar_kernel(
-    free,
     offsets,
     next_state,
     step_cost,
@@ -112,9 +103,7 @@ def astar_kernel(
     g,
     parent,
     flags,
-    hf,
-    hh,
-    hc,
+    hk,
     hn,
     stack,
     f_current,
@@ -123,11 +112,13 @@ def astar_kernel(
 ):
     """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
-    free (P,) bool padded free mask; offsets (6,) int64 flat neighbour offsets; next_state (A, 6)
-    int32; step_cost (A, 6) float64 = w_n + w_kappa * step_kappa; last_direction (A,) int32;
-    h (P,) float64 heuristic (inf = cannot reach the goal); goal_direction -1 for any.
-    cell_block (P,) int32; block_cell (B,) int64; g, parent, flags (B * A,) the pool;
-    hf, hh (C,) float64, hc, hn (C,) int64 the heap; stack (S,) int64 the LIFO of states whose f
+    offsets (6,) int64 flat neighbour offsets; next_state (A, 6) int32; step_cost (A, 6) float64
+    = w_n + w_kappa * step_kappa; last_direction (A,) int32; h (P,) float64 heuristic per padded
+    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
+    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
+    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
+    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
+    (deterministic) order; stack (S,) int64 the LIFO of states whose f
     equals ``f_current[0]``, the f of the last state taken from the heap; counters (N_COUNTERS,)
     int64 carried between calls. Returns a STATUS_* code; on FOUND the goal pool index is
     counters[C_GOAL].
@@ -138,13 +129,12 @@ def astar_kernel(
     on straight runs, where f stays constant.
     """
     n_states = next_state.shape[0]
-    heap_cap = hf.shape[0]
+    heap_cap = hk.shape[0]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
     n_stack = counters[C_STACK]
     f_cur = f_current[0]
     size = counters[C_HEAP]
-    count = counters[C_COUNT]
     expansions = counters[C_EXPANSIONS]
     n_blocks = counters[C_BLOCKS]
     stop = expansions + budget
@@ -160,8 +150,8 @@ def astar_kernel(
             n_stack -= 1
             node = stack[n_stack]
         else:
-            f_cur = hf[0]
-            node, size = heap_pop(hf, hh, hc, hn, size)
+            f_cur = hk[0, 0]
+            node, size = heap_pop(hk, hn, size)
         if flags[node] != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
         flags[node] = FLAG_CLOSED
@@ -180,8 +170,9 @@ def astar_kernel(
             if a2 < 0:
                 continue
             c2 = cell + offsets[d]
-            if not free[c2]:
-                continue
+            hv = h[c2]
+            if hv == np.inf:
+                continue  # blocked, or no way on to the goal from there
             b2 = cell_block[c2]
             n2 = b2 * n_states + a2
             fl = FLAG_UNSEEN
@@ -191,9 +182,6 @@ def astar_kernel(
                     continue
             has_successor = True
             if fl >= FLAG_CLOSED:
-                continue
-            hv = h[c2]
-            if hv == np.inf:
                 continue
             g2 = g_node + step_cost[a, d]
             if fl == FLAG_OPEN and g2 >= g[n2]:
@@ -212,12 +200,10 @@ def astar_kernel(
                 stack[n_stack] = n2
                 n_stack += 1
             else:
-                size = heap_push(hf, hh, hc, hn, size, f2, hv, count, n2)
-                count += 1
+                size = heap_push(hk, hn, size, f2, hv, n2)
         if not has_successor:
             flags[node] = FLAG_DEAD
     counters[C_HEAP] = size
-    counters[C_COUNT] = count
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
     counters[C_STACK] = n_stack
@@ -272,11 +258,12 @@ def _euclid(flat, pw, q0, r0, goal_q, goal_r):
 
 
 @njit(cache=True)
-def fill_euclidean(out, width, q0, r0, goal_q, goal_r, w_n):
-    """``w_n`` x centre distance to the goal in units of 2 r_c for every padded cell, into out."""
+def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
+    """``w_n`` x centre distance to the goal in units of 2 r_c for every padded cell, into out;
+    inf on cells that are not free (the kernel reads blocked cells from h)."""
     pw = width + 2
     for flat in range(out.shape[0]):
-        out[flat] = w_n * _euclid(flat, pw, q0, r0, goal_q, goal_r)
+        out[flat] = w_n * _euclid(flat, pw, q0, r0, goal_q, goal_r) if free[flat] else np.inf
 
 
 @njit(cache=True)

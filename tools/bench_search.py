@@ -141,19 +141,26 @@ def cell_to_pixel(grid: HexGrid, cell) -> tuple[int, int]:
 # --- runs ------------------------------------------------------------------------------------------
 
 
-def run_pyastar(weights, start_rc, goal_rc):
+def timed(fn, *args, **kwargs):
+    """(result, wall seconds, this thread's CPU seconds): the machine is shared, so CPU time is
+    the steadier measure; both are reported."""
+    c0, w0 = time.thread_time(), time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - w0, time.thread_time() - c0
+
+
+def run_query(grid, weights, start, goal, start_px, goal_px):
+    """c3 search, unconstrained search and pyastar2d (8-connected) for one query."""
     import pyastar2d
 
-    t = time.perf_counter()
-    path = pyastar2d.astar_path(weights, start_rc, goal_rc, allow_diagonal=True)
-    return time.perf_counter() - t, path is not None
-
-
-def run_query(grid, weights, start, goal):
-    c3 = search(grid, start, goal)
-    un = search(grid, start, goal, model="unconstrained")
-    t_py, ok_py = run_pyastar(weights, cell_to_pixel(grid, start), cell_to_pixel(grid, goal))
-    return c3, un, t_py, ok_py
+    c3, c3_wall, c3_cpu = timed(search, grid, start, goal)
+    un, un_wall, un_cpu = timed(search, grid, start, goal, model="unconstrained")
+    path, py_wall, py_cpu = timed(pyastar2d.astar_path, weights, start_px, goal_px, allow_diagonal=True)
+    return {
+        "c3": c3, "un": un, "py_ok": path is not None,
+        "c3_wall": c3_wall, "c3_cpu": c3_cpu, "un_wall": un_wall, "un_cpu": un_cpu,
+        "py_wall": py_wall, "py_cpu": py_cpu,
+    }  # fmt: skip
 
 
 def pct(a, p):
@@ -161,45 +168,48 @@ def pct(a, p):
 
 
 def summarise(label, rows, skipped):
-    ok = [r for r in rows if r["c3"].status is Status.OK]
-    t_c3 = np.array([r["c3"].time_s for r in rows])
-    t_un = np.array([r["un"].time_s for r in rows])
-    t_py = np.array([r["py"] for r in rows])
+    col = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0] if k.endswith(("_wall", "_cpu"))} if rows else {}
     exp = np.array([r["c3"].expansions for r in rows], dtype=float)
-    rate = exp / np.maximum(t_c3, 1e-12)
     statuses = {}
     for r in rows:
         statuses[r["c3"].status.value] = statuses.get(r["c3"].status.value, 0) + 1
+
+    def ratio(a, b):
+        return pct(col[a] / np.maximum(col[b], 1e-9), 50) if rows else math.nan
+
     return {
         "label": label,
         "n": len(rows),
         "skipped": skipped,
-        "ok": len(ok),
+        "ok": statuses.get("ok", 0),
         "statuses": statuses,
-        "c3_med_ms": 1e3 * pct(t_c3, 50),
-        "c3_p95_ms": 1e3 * pct(t_c3, 95),
-        "un_med_ms": 1e3 * pct(t_un, 50),
-        "py_med_ms": 1e3 * pct(t_py, 50),
+        "c3_med_ms": 1e3 * pct(col.get("c3_wall", []), 50),
+        "c3_p95_ms": 1e3 * pct(col.get("c3_wall", []), 95),
+        "c3_cpu_med_ms": 1e3 * pct(col.get("c3_cpu", []), 50),
+        "c3_cpu_p95_ms": 1e3 * pct(col.get("c3_cpu", []), 95),
+        "un_cpu_med_ms": 1e3 * pct(col.get("un_cpu", []), 50),
+        "py_cpu_med_ms": 1e3 * pct(col.get("py_cpu", []), 50),
         "exp_med": pct(exp, 50),
-        "rate_med": pct(rate, 50),
-        "ratio_un": pct(t_c3 / np.maximum(t_un, 1e-12), 50),
-        "ratio_py": pct(t_c3 / np.maximum(t_py, 1e-12), 50),
-        "tot_ratio_py": float(t_c3.sum() / max(t_py.sum(), 1e-12)),
+        "rate": float(exp.sum() / max(col["c3_cpu"].sum(), 1e-9)) if rows else math.nan,
+        "ratio_un": ratio("c3_cpu", "un_cpu"),
+        "ratio_py": ratio("c3_cpu", "py_cpu"),
+        "ratio_py_wall": ratio("c3_wall", "py_wall"),
     }
 
 
 def print_table(summaries):
     head = (
-        f"{'map':<26} {'n':>3} {'skip':>4} {'ok':>3} {'c3 med ms':>9} {'c3 p95 ms':>9} {'unc med ms':>10} "
-        f"{'pyA* med ms':>11} {'exp med':>8} {'Mexp/s':>7} {'c3/unc':>6} {'c3/pyA*':>7} {'sum c3/pyA*':>11}"
+        f"{'map (hex rows x cols)':<34} {'n':>3} {'skip':>4} {'ok':>3} {'wall med':>8} {'wall p95':>8} "
+        f"{'cpu med':>7} {'cpu p95':>7} {'unc cpu':>7} {'pyA* cpu':>8} {'exp med':>7} {'Mexp/s':>6} "
+        f"{'c3/unc':>6} {'c3/pyA*':>7} {'(wall)':>6}"
     )
     print(head)
     print("-" * len(head))
     for s in summaries:
         print(
-            f"{s['label']:<26} {s['n']:>3} {s['skipped']:>4} {s['ok']:>3} {s['c3_med_ms']:>9.1f} {s['c3_p95_ms']:>9.1f} "
-            f"{s['un_med_ms']:>10.2f} {s['py_med_ms']:>11.2f} {s['exp_med']:>8.0f} {s['rate_med'] / 1e6:>7.2f} "
-            f"{s['ratio_un']:>6.1f} {s['ratio_py']:>7.2f} {s['tot_ratio_py']:>11.2f}"
+            f"{s['label']:<34} {s['n']:>3} {s['skipped']:>4} {s['ok']:>3} {s['c3_med_ms']:>8.1f} {s['c3_p95_ms']:>8.1f} "
+            f"{s['c3_cpu_med_ms']:>7.1f} {s['c3_cpu_p95_ms']:>7.1f} {s['un_cpu_med_ms']:>7.2f} {s['py_cpu_med_ms']:>8.2f} "
+            f"{s['exp_med']:>7.0f} {s['rate'] / 1e6:>6.2f} {s['ratio_un']:>6.1f} {s['ratio_py']:>7.2f} {s['ratio_py_wall']:>6.2f}"
         )
 
 
@@ -235,8 +245,7 @@ def main(argv=None) -> int:
             if not (grid.is_free(np.array([start]))[0] and grid.is_free(np.array([goal]))[0]):
                 skipped += 1
                 continue
-            c3, un, t_py, _ = run_query(grid, weights, start, goal)
-            rows.append({"c3": c3, "un": un, "py": t_py})
+            rows.append(run_query(grid, weights, start, goal, (sy, sx), (gy, gx)))
         label = f"{map_path.stem} ({grid.height}x{grid.width})"
         summaries.append(summarise(label, rows, skipped))
         all_rows += rows
@@ -277,8 +286,8 @@ def main(argv=None) -> int:
             a, b = comp[rng.integers(len(comp), size=2)]
             if int(np.abs(a - b).sum() + abs((a - b).sum())) // 2 < 40:
                 continue
-            c3, un, t_py, _ = run_query(grid, weights, tuple(a), tuple(b))
-            rows.append({"c3": c3, "un": un, "py": t_py})
+            a, b = tuple(int(v) for v in a), tuple(int(v) for v in b)
+            rows.append(run_query(grid, weights, a, b, cell_to_pixel(grid, a), cell_to_pixel(grid, b)))
         label = f"{yaml_path.stem} ({grid.height}x{grid.width})"
         summaries.append(summarise(label, rows, 0))
         ros_rows += rows
@@ -287,9 +296,10 @@ def main(argv=None) -> int:
     print_table(summaries + [movingai, ros])
     print(
         "\nc3 statuses MovingAI:", movingai["statuses"], " ROS:", ros["statuses"],
-        "\nColumns: times are per query, whole search() call (validation, heuristic BFS, kernel, path);"
-        " Mexp/s = median of expanded lifted states / search time; c3/unc and c3/pyA* = median per-query"
-        " time ratio; sum c3/pyA* = total c3 time / total pyastar2d time.",
+        "\nTimes in ms per query for the whole search() call (validation, heuristic BFS, kernel, path);"
+        " wall = perf_counter, cpu = this thread's CPU time (the 2-core machine is shared)."
+        " Mexp/s = all expanded lifted states / all c3 CPU time. c3/unc, c3/pyA* = median per-query"
+        " CPU-time ratio; (wall) = the same on wall time.",
     )  # fmt: skip
     return 0
 
