@@ -10,7 +10,7 @@ model (defaults: curvature_penalty, w_n 1, w_kappa 5, obstacle_aware), with the 
 model, and with pyastar2d (8-connected A* on the same raster, same pixels as the hex endpoints),
 all in this process. Sample: per MovingAI map, ``--per-map`` scenarios evenly spaced over those
 of length >= 256 (fewer if the map has fewer); per ROS map, ``--ros-pairs`` random free pairs
-(seed 0) at least 40 cells apart in the largest free component. Scenarios whose start or goal
+(seed 0) at least 40 cells apart (15 on small maps) in the largest free component. Scenarios whose start or goal
 cell is blocked after rasterisation are skipped and counted.
 
 Needs pyastar2d (benchmark-only: ``/work/venv/bin/pip install pyastar2d``) and opencv.
@@ -219,6 +219,8 @@ def main(argv=None) -> int:
     ap.add_argument("--per-map", type=int, default=12)
     ap.add_argument("--ros-pairs", type=int, default=8)
     ap.add_argument("--maps", nargs="*", default=None, help="only these map stems")
+    ap.add_argument("--movingai-rc", type=float, default=1.0, help="hex apothem in MovingAI map cells")
+    ap.add_argument("--no-ros", action="store_true", help="skip the ROS maps")
     args = ap.parse_args(argv)
 
     # warm the numba caches so no compilation is timed
@@ -232,7 +234,7 @@ def main(argv=None) -> int:
             continue
         passable = read_movingai(map_path)
         t = time.perf_counter()
-        grid = hex_grid_of(passable, 1.0)
+        grid = hex_grid_of(passable, args.movingai_rc)
         t_raster = time.perf_counter() - t
         weights = np.where(passable, 1.0, np.inf).astype(np.float32)
         scen = [s for s in read_scen(Path(str(map_path) + ".scen")) if s[4] >= 256]
@@ -255,7 +257,7 @@ def main(argv=None) -> int:
     ros_rows = []
     rng = np.random.default_rng(0)
     r_min, footprint = 1.0, 0.25
-    for yaml_path in sorted((args.data / "maps").glob("*.yaml")):
+    for yaml_path in [] if args.no_ros else sorted((args.data / "maps").glob("*.yaml")):
         if args.maps and yaml_path.stem not in args.maps:
             continue
         free, res = read_ros_map(yaml_path)
@@ -281,10 +283,11 @@ def main(argv=None) -> int:
                 comp_best = d
         comp = grid.cell_of_flat(np.flatnonzero(comp_best >= 0))
         rows, tries = [], 0
-        while len(rows) < args.ros_pairs and tries < 1000:
+        while len(rows) < args.ros_pairs and tries < 2000:
             tries += 1
             a, b = comp[rng.integers(len(comp), size=2)]
-            if int(np.abs(a - b).sum() + abs((a - b).sum())) // 2 < 40:
+            # at least 40 cells apart (15 on maps too small for that)
+            if int(np.abs(a - b).sum() + abs((a - b).sum())) // 2 < (40 if tries <= 1000 else 15):
                 continue
             a, b = tuple(int(v) for v in a), tuple(int(v) for v in b)
             rows.append(run_query(grid, weights, a, b, cell_to_pixel(grid, a), cell_to_pixel(grid, b)))
@@ -293,6 +296,7 @@ def main(argv=None) -> int:
         ros_rows += rows
     movingai = summarise("ALL MovingAI (len>=256)", all_rows, ma_skipped)
     ros = summarise("ALL ROS maps", ros_rows, 0)
+    print(f"MovingAI hex apothem r_c = {args.movingai_rc:g} map cells; ROS maps r_min {r_min} m, footprint {footprint} m")
     print_table(summaries + [movingai, ros])
     print(
         "\nc3 statuses MovingAI:", movingai["statuses"], " ROS:", ros["statuses"],
