@@ -208,3 +208,42 @@ def unconstrained_model() -> MotionModel:
         history_cells=1,
         labels=((-1, ()),),
     )
+
+
+def minimise(model: MotionModel) -> MotionModel:
+    """The equivalent automaton with the fewest states (Moore partition refinement).
+
+    Two states merge when they have the same last direction and, for every step direction, the
+    same admissibility, the same curvature cost and equivalent successors; search costs and
+    admissible paths are unchanged. The merged model's ``labels`` keep one representative label
+    per class, and a forbidden lifted state then covers every window of its class, so the
+    unminimised model stays the default for ``search``.
+    """
+    n = model.n_states
+    ns, sk, ld = model.next_state, model.step_kappa, model.last_direction
+    cls = np.unique(np.column_stack([ld, sk]), axis=0, return_inverse=True)[1].ravel()
+    while True:
+        succ = np.where(ns >= 0, cls[np.maximum(ns, 0)], -1)
+        refined = np.unique(np.column_stack([cls, succ]), axis=0, return_inverse=True)[1].ravel()
+        if refined.max() == cls.max():
+            break
+        cls = refined
+    # number classes by their first member so the result is deterministic and ordered like model
+    first = {}
+    for a in range(n):
+        first.setdefault(int(cls[a]), a)
+    order = sorted(first, key=first.get)
+    new_id = np.empty(cls.max() + 1, dtype=np.int32)
+    new_id[order] = np.arange(len(order), dtype=np.int32)
+    reps = [first[c] for c in order]
+    nxt = ns[reps]
+    return MotionModel(
+        name=model.name,
+        next_state=np.where(nxt >= 0, new_id[cls[np.maximum(nxt, 0)]], -1).astype(np.int32),
+        step_kappa=sk[reps],
+        last_direction=ld[reps],
+        initial_state=int(new_id[cls[model.initial_state]]),
+        heading_states=new_id[cls[model.heading_states]],
+        history_cells=model.history_cells,
+        labels=tuple(model.labels[a] for a in reps),
+    )

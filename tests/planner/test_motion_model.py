@@ -127,3 +127,24 @@ def test_motion_model_validates_tables():
     with pytest.raises(InvalidMotionModel, match="history_cells"):
         MotionModel("x", good.next_state, good.step_kappa, [-1], 0, np.zeros(6), 0, ((-1, ()),))
     assert not good.next_state.flags.writeable
+
+
+def test_minimise_merges_only_equivalent_states():
+    from planner.motion_model import minimise
+
+    assert minimise(c3_model("ribbon")).n_states == 67  # every state matters with ribbon costs
+    small = minimise(c3_model("curvature_penalty"))
+    # (d, +1, 0) and (d, -1, 0) have the same future under curvature_penalty (8 = 8, 9 = 7 = 1.0)
+    assert small.n_states == 67 - 6
+    assert minimise(small).n_states == small.n_states
+    rng = np.random.default_rng(3)
+    full = c3_model("curvature_penalty")
+    for _ in range(300):
+        dirs = rng.integers(0, 6, size=rng.integers(0, 10)).tolist()
+        d0 = int(rng.integers(0, 6))
+        for start in (None, d0):
+            a, k = full.run(dirs, full.start_state_with_heading(start))
+            b, k2 = small.run(dirs, small.start_state_with_heading(start))
+            assert (a >= 0) == (b >= 0)
+            if a >= 0:
+                assert k == k2 and full.last_direction[a] == small.last_direction[b]
