@@ -135,6 +135,8 @@ def _forbidden_states(
 ) -> list[tuple[int, int]]:
     """(flat cell, automaton state) of the forbidden windows (windows no path can use are skipped)."""
     out = []
+    if isinstance(forbidden, (str, bytes)) or not isinstance(forbidden, (Sequence, np.ndarray)):
+        raise _Invalid(Status.INVALID_INPUT, f"forbidden must be a sequence of cell windows, got {forbidden!r}")
     for k, window in enumerate(forbidden):
         try:
             cells = np.asarray([_as_cell(c, "forbidden cell") for c in window], dtype=np.int64).reshape(-1, 2)

@@ -297,6 +297,21 @@ def test_bad_forbidden_windows(window, fragment):
     assert res.status is Status.INVALID_INPUT and fragment in res.message
 
 
+@pytest.mark.parametrize("forbidden", [None, 3, "ab"])
+def test_forbidden_must_be_a_sequence(forbidden):
+    res = search(open_grid(5), (0, 0), (3, 0), forbidden=forbidden)
+    assert res.status is Status.INVALID_INPUT and "sequence of cell windows" in res.message
+
+
+def test_forbidden_windows_that_no_path_can_use_are_ignored():
+    grid = open_grid(5)
+    base = search(grid, (0, 0), (3, 0))
+    # an inadmissible window (two equal 60 deg turns in a row) and one ending outside the grid
+    # change nothing
+    res = search(grid, (0, 0), (3, 0), forbidden=[[(0, 0), (1, 0), (1, 1), (0, 1)], [(4, 0), (5, 0), (6, 0), (7, 0)]])
+    assert res.status is Status.OK and res.cost_total == base.cost_total
+
+
 # --- failure codes ---------------------------------------------------------------------------------
 
 
