@@ -118,10 +118,9 @@ def astar_kernel(
     goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
     parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
     heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
-    (deterministic) order; stack (S,) int64 the LIFO of states whose f
-    equals ``f_current[0]``, the f of the last state taken from the heap; counters (N_COUNTERS,)
-    int64 carried between calls. Returns a STATUS_* code; on FOUND the goal pool index is
-    counters[C_GOAL].
+    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
+    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
+    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
 
     States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
     are expanded next: with a consistent heuristic their g is already final and no open state has
