@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hexgrid import CellState, Hex, HexGrid, Layout, hex_distance, parse_hexmap
 from planner import Status, TraceState, c3_model, cost_table, search, unconstrained_model
@@ -401,3 +403,59 @@ def test_invalid_cells(start):
 def test_invalid_grid():
     res = search("not a grid", (0, 0), (1, 1))
     assert res.status is Status.INVALID_INPUT and "HexGrid" in res.message
+
+
+# --- properties ------------------------------------------------------------------------------------
+
+
+def grid_of_cells(free_cells, blocked_cells):
+    """The smallest HexGrid storing all given cells; unlisted stored cells are OUTSIDE."""
+    allc = np.concatenate([free_cells, blocked_cells]).reshape(-1, 2)
+    q0, r0 = allc.min(axis=0)
+    w, h = allc.max(axis=0) - (q0, r0) + 1
+    states = np.full((h, w), CellState.OUTSIDE, dtype=np.uint8)
+    states[free_cells[:, 1] - r0, free_cells[:, 0] - q0] = CellState.FREE
+    if len(blocked_cells):
+        states[blocked_cells[:, 1] - r0, blocked_cells[:, 0] - q0] = CellState.OCCUPIED
+    return HexGrid(LAYOUT, int(q0), int(r0), states)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    k=st.integers(1, 5),
+    mirror=st.booleans(),
+    headings=st.booleans(),
+    table=st.sampled_from(["ribbon", "adapted_ribbon", "curvature_penalty"]),
+)
+def test_cost_is_invariant_under_rotation_and_mirroring(seed, k, mirror, headings, table):
+    from hexgrid import rotate_cells
+
+    rng = np.random.default_rng(seed)
+    cells = np.stack(np.meshgrid(np.arange(-5, 6), np.arange(-5, 6)), axis=-1).reshape(-1, 2)
+    cells = cells[hex_distance(cells, np.zeros((1, 2), dtype=np.int64)) <= 5]
+    blocked = rng.random(len(cells)) < 0.25
+    free = cells[~blocked]
+    start, goal = free[rng.choice(len(free), 2, replace=False)]
+    sd, gd = (int(rng.integers(6)), int(rng.integers(6))) if headings else (None, None)
+
+    def transform(c):
+        c = np.asarray(c).reshape(-1, 2)
+        if mirror:  # reflection across the q axis: (q, r) -> (q + r, -r)
+            c = np.stack([c[:, 0] + c[:, 1], -c[:, 1]], axis=1)
+        return rotate_cells(c, k)
+
+    def transform_dir(d):
+        if d is None:
+            return None
+        d = (-d) % 6 if mirror else d
+        return (d + k) % 6
+
+    a = search(grid_of_cells(free, cells[blocked]), tuple(start), tuple(goal), start_direction=sd,
+               goal_direction=gd, cost_table=table)  # fmt: skip
+    b = search(grid_of_cells(transform(free), transform(cells[blocked])), tuple(transform(start)[0]),
+               tuple(transform(goal)[0]), start_direction=transform_dir(sd), goal_direction=transform_dir(gd),
+               cost_table=table)  # fmt: skip
+    assert a.status is b.status
+    if a.status is Status.OK:
+        assert a.cost_total == pytest.approx(b.cost_total, abs=1e-9)
