@@ -1,0 +1,140 @@
+"""``python -m tools.bench [--quick] [--out docs/benchmarks.md]``: run every peer on every scenario
+and rewrite the "## Peer comparison" section of the report (plots beside it under img/)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from .metrics import path_metrics
+from .peers import Problem, Run, default_peers
+from .report import (
+    Row,
+    findings_of,
+    plot_paths,
+    plot_time_length,
+    render_section,
+    summarise,
+    summary_table,
+    write_section,
+)
+from .scenarios import SCENARIO_FILE, load_scenarios
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def default_data_dir() -> Path | None:
+    """``$HEXPATH_SHARED_DATA`` or ``<repo>/../shared/data`` (as tests/conftest.py), else None."""
+    env = os.environ.get("HEXPATH_SHARED_DATA")
+    for c in ([Path(env)] if env else []) + [REPO.parent / "shared" / "data"]:
+        if c.is_dir():
+            return c
+    return None
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m tools.bench", description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="smoke run: the quick scenarios, 1 repeat, 0.25 s budgets")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks.md", help="markdown file to update")
+    ap.add_argument("--seeds", type=int, default=None, help="repeats of the randomised peers (default 3, quick 1)")
+    ap.add_argument("--budgets", default=None, help="OMPL time budgets in s, comma separated (default 1,5; quick 0.25)")
+    ap.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
+    ap.add_argument("--scenarios", type=Path, default=SCENARIO_FILE, help="scenario file (TOML)")
+    ap.add_argument("--only", default=None, help="comma-separated scenario names to run")
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    seeds = args.seeds if args.seeds is not None else (1 if args.quick else 3)
+    budgets = tuple(float(b) for b in (args.budgets or ("0.25" if args.quick else "1,5")).split(","))
+    data_dir = args.data if args.data is not None else default_data_dir()
+    scenarios, skipped = load_scenarios(args.scenarios, data_dir, quick=args.quick)
+    if args.only:
+        keep = set(args.only.split(","))
+        scenarios = [s for s in scenarios if s.name in keep]
+    peers = default_peers(budgets)
+    unavailable = {p.name: p.reason for p in peers if not p.available}
+    active = [p for p in peers if p.available]
+    rows: list[Row] = []
+    prep: dict[str, float] = {}
+    best_paths = {}
+    t_start = time.perf_counter()
+    for sc in scenarios:
+        problem = Problem(sc)
+        for peer in active:
+            try:
+                peer.prepare(problem)
+            except Exception as exc:  # noqa: BLE001 - a peer that cannot start is a row, not a crash
+                rows.append(summarise([Run(peer.name, sc.name, 0, "error", 0.0)], [None], note=f"prepare failed: {exc}"))
+                continue
+            prep.update(getattr(peer, "prep_s", {}))
+            runs, mets = [], []
+            for seed in range(seeds if peer.randomised else 1):
+                try:
+                    run = peer.run(problem, seed)
+                except Exception as exc:  # noqa: BLE001
+                    run = Run(peer.name, sc.name, seed, f"error: {exc}", 0.0)
+                m = None
+                if run.found:
+                    m = path_metrics(
+                        run.points,
+                        raster=sc.raster,
+                        allowed=problem.allowed,
+                        clearance=problem.clearance,
+                        r_min_m=sc.r_min_m,
+                        footprint_m=sc.footprint_m,
+                        start=sc.start,
+                        goal=sc.goal,
+                    )
+                    if m.collision_free and (sc.name, peer.name) not in best_paths:
+                        best_paths[(sc.name, peer.name)] = run.points
+                runs.append(run)
+                mets.append(m)
+            note = ""
+            cert = runs[0].extra.get("certificate")
+            if cert is not None:
+                note = "certificate " + ("ok" if cert["ok"] else "FAILED: " + "; ".join(cert["reasons"]))
+            elif runs[0].status not in ("ok",):
+                note = runs[0].status
+            row = summarise(runs, mets, note=note)
+            rows.append(row)
+            print(
+                f"{sc.name:26s} {peer.name:26s} {row.successes}/{row.runs} {row.time_median_s * 1000:9.1f} ms"
+                f" len {row.length_m if row.length_m is not None else float('nan'):8.2f}"
+                f" kmax {row.max_abs_kappa if row.max_abs_kappa is not None else float('nan'):8.3f}",
+                file=sys.stderr,
+            )
+    elapsed = time.perf_counter() - t_start
+    peer_names = [p.name for p in peers]  # every peer keeps its colour whether it ran or not
+    img_dir = args.out.parent / "img"
+    images = []
+    if scenarios:
+        plot_paths(img_dir / "bench_paths.png", scenarios, best_paths, peer_names)
+        plot_time_length(img_dir / "bench_time_length.png", rows, peer_names)
+        images = ["img/bench_paths.png", "img/bench_time_length.png"]
+    command = "python -m tools.bench" + (" --quick" if args.quick else "")
+    if argv:
+        command = "python -m tools.bench " + " ".join(str(a) for a in argv)
+    section = render_section(
+        command=command,
+        scenarios=scenarios,
+        skipped=skipped,
+        rows=rows,
+        unavailable=unavailable,
+        prep=prep,
+        seeds=seeds,
+        images=images,
+        findings=findings_of(rows, scenarios) + [f"Whole run: {elapsed:.0f} s wall clock."],
+    )
+    write_section(args.out, section)
+    print(summary_table(rows, scenarios))
+    print(f"wrote {args.out} ({elapsed:.1f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
