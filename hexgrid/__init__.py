@@ -5,9 +5,19 @@ rasterisation of obstacle points and occupancy rasters into hex cells, inflation
 footprint radius, and the .hexmap text format. Pure functions over numpy arrays; no file I/O.
 """
 
-from .errors import HexgridError, HexmapParseError, InvalidGrid, InvalidLayout, InvalidRaster
+from .errors import (
+    HexgridError,
+    HexmapParseError,
+    InvalidGrid,
+    InvalidLayout,
+    InvalidObstacles,
+    InvalidRadius,
+    InvalidRaster,
+    InvalidRegion,
+)
 from .grid import CellState, HexGrid
 from .hexmap import format_hexmap, parse_hexmap
+from .inflation import inflate
 from .layout import (
     DIRECTIONS,
     Hex,
@@ -20,7 +30,9 @@ from .layout import (
     rotate_cells,
     turn,
 )
+from .obstacles import Obstacles
 from .raster import OccupancyRaster
+from .rasterization import MAX_REGION_CELLS, rasterize, region_for
 
 __all__ = [
     "DIRECTIONS",
@@ -31,16 +43,24 @@ __all__ = [
     "HexmapParseError",
     "InvalidGrid",
     "InvalidLayout",
+    "InvalidObstacles",
+    "InvalidRadius",
     "InvalidRaster",
+    "InvalidRegion",
     "Layout",
+    "MAX_REGION_CELLS",
+    "Obstacles",
     "OccupancyRaster",
     "as_cells",
     "cube_round",
     "direction_between",
     "format_hexmap",
     "hex_distance",
+    "inflate",
     "neighbours",
     "parse_hexmap",
+    "rasterize",
+    "region_for",
     "rotate_cells",
     "turn",
 ]

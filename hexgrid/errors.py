@@ -26,3 +26,23 @@ class HexmapParseError(HexgridError):
         super().__init__(f"line {line}, column {column}: {message}")
         self.line = line
         self.column = column
+
+
+class InvalidObstacles(HexgridError):
+    """Obstacle geometry is unusable (non-finite points, bad bounds, unknown-cell policy)."""
+
+
+class InvalidRegion(HexgridError):
+    """A hex region is malformed or too large to allocate; carries the requested cell count."""
+
+    def __init__(self, message: str, cells: int | None = None) -> None:
+        super().__init__(message)
+        self.cells = cells
+
+
+class InvalidRadius(HexgridError):
+    """An inflation radius is negative or not finite; carries the value."""
+
+    def __init__(self, radius: float) -> None:
+        super().__init__(f"inflation radius must be a finite number >= 0 m, got {radius!r}")
+        self.radius = radius
