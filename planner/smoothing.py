@@ -31,6 +31,10 @@ DEFAULT_GOAL_YAW_TOLERANCE = math.radians(10.0)
 DEFAULT_MARGIN_FRACTION = 0.01
 
 
+#: The final straight inside the goal cell must have room for at least this fraction of r_c.
+MIN_EXTENSION_FRACTION = 0.2
+
+
 @dataclass(frozen=True)
 class DPSettings:
     """Discretisation of one RibbonDP pass: curvatures per state, position x heading bins."""
@@ -119,17 +123,6 @@ def _as_segs(poly: np.ndarray) -> np.ndarray:
     if len(poly) == 1:
         poly = np.concatenate([poly, poly])
     return np.concatenate([poly[:-1], poly[1:]], axis=1)
-
-
-def _ray_exit(poly: np.ndarray, p: np.ndarray, u: np.ndarray) -> float:
-    """Distance along the ray p + t u to the boundary of a convex counter-clockwise polygon."""
-    e = np.roll(poly, -1, axis=0) - poly
-    nrm = np.stack([e[:, 1], -e[:, 0]], axis=1)  # outward normals
-    den = nrm @ u
-    num = np.einsum("ij,ij->i", poly - p[None, :], nrm)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(den > 1e-15, num / den, np.inf)
-    return float(max(t.min(), 0.0))
 
 
 def sample_arcs(arcs: np.ndarray, spacing: float) -> tuple[np.ndarray, ...]:
@@ -241,7 +234,7 @@ def smooth(
             status, fail, body, cost, end = _k.ribbon_dp(
                 lsegs, nl, rsegs, nr, portals, normals, float(p0[0]), float(p0[1]), th0, kmax,
                 settings.n_samples, settings.n_pos, settings.n_head, gy, float(goal_yaw_tolerance),
-                goal_yaw is not None,
+                goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * layout.r_c,
             )
             if status == _k.OK:
                 break
@@ -252,14 +245,16 @@ def smooth(
             )
         if status == _k.NO_GOAL_STATE:
             return _failure(
-                "no crossing of the last portal has the goal yaw within the tolerance", len(c) - 1, int(fail), n_run
+                "no crossing of the last portal leads into the goal cell"
+                + (" with the goal yaw within the tolerance" if goal_yaw is not None else ""),
+                len(c) - 1, int(fail), n_run,
             )
 
     # straight extension into the goal cell: towards the centre's foot point, well inside
     p_end = end[:2]
     u = np.array([math.cos(end[2]), math.sin(end[2])])
     goal_poly = corridor.polygons[-1]
-    t_exit = _ray_exit(goal_poly, p_end, u)
+    t_exit = _k._ray_exit(goal_poly, p_end[0], p_end[1], u[0], u[1])
     foot = float((layout.cell_to_world(c[-1:])[0] - p_end) @ u)
     ext = float(np.clip(foot, 0.25 * t_exit, 0.75 * t_exit))
     arcs = np.concatenate([body, [[p_end[0], p_end[1], end[2], 0.0, ext]]], axis=0)

@@ -138,6 +138,26 @@ def _cross_line(px, py, ux, uy, k, rx, ry, mx, my, s_max):
 
 
 @njit(cache=True)
+def _ray_exit(poly, px, py, ux, uy):
+    """Distance along the ray (p, u) to the boundary of a convex counter-clockwise polygon."""
+    n = poly.shape[0]
+    best = math.inf
+    for i in range(n):
+        ax = poly[i, 0]
+        ay = poly[i, 1]
+        j = (i + 1) % n
+        nx = poly[j, 1] - ay  # outward normal of edge i -> j
+        ny = -(poly[j, 0] - ax)
+        den = nx * ux + ny * uy
+        num = (ax - px) * nx + (ay - py) * ny
+        if num < -1e-12 * (nx * nx + ny * ny):
+            return 0.0  # p is outside this edge (beyond rounding)
+        if den > 1e-15:
+            best = min(best, max(num, 0.0) / den)
+    return best
+
+
+@njit(cache=True)
 def ribbon_dp(
     lsegs,
     nl,
@@ -155,13 +175,17 @@ def ribbon_dp(
     goal_yaw,
     goal_tol,
     use_goal_yaw,
+    goal_poly,
+    min_extension,
 ):
     """Run the DP over C cells with exits.
 
     lsegs, rsegs (C, S, 4) chain segments (ax, ay, bx, by); nl, nr (C,) counts; portals (C, 4)
     exit portal (right x, y, left x, y); normals (C,) yaw of each portal's outward normal;
     start pose (p0x, p0y, th0); kmax = 1/r_min; n_samples curvatures per state; n_pos x n_head
-    bins per portal. Returns (status, fail_index, arcs (C, 5) x0, y0, yaw0, kappa, length,
+    bins per portal; a final state must have its heading within goal_tol of goal_yaw (when
+    use_goal_yaw) and room for a straight of min_extension inside goal_poly (M, 2), the
+    counter-clockwise goal cell. Returns (status, fail_index, arcs (C, 5) x0, y0, yaw0, kappa, length,
     cost, end pose (3,) on the last portal).
     """
     C = lsegs.shape[0]
@@ -297,6 +321,8 @@ def ribbon_dp(
         if sid[g] < 0:
             continue
         if use_goal_yaw and abs(_wrap(sth[g] - goal_yaw)) > goal_tol:
+            continue
+        if _ray_exit(goal_poly, sx[g], sy[g], math.cos(sth[g]), math.sin(sth[g])) < min_extension:
             continue
         if scost[g] < best_cost:
             best_cost = scost[g]

@@ -1,0 +1,184 @@
+"""plan: search, then smooth, then certify (design.md sections 4 and 5).
+
+The search returns a minimum-cost admissible grid path; the ribbon smoother fits an arc spline
+inside its cells; the certificate checks the result independently. Window admissibility is
+necessary but not sufficient for a long path (ribbon-and-primitives.md section 7), so when the
+smoother dead-ends on a grid path the lifted state where it failed (the window of
+``model.history_cells`` cells ending at the first cell it could not reach) is forbidden and the
+search runs again, at most ``max_research`` times. A path whose certificate fails is never
+returned as OK.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from hexgrid import Hex, HexGrid
+
+from .certificate import ObstacleDistance, certify
+from .motion_model import MotionModel, c3_model
+from .results import Endpoint, PlanResult, Pose, Status
+from .search import search
+from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
+
+EndpointSpec = Hex | Pose | Sequence[int]
+
+
+class _BadInput(Exception):
+    pass
+
+
+def _resolve(grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str) -> tuple[tuple[int, int], Pose | None, float | None]:
+    """(cell, world pose or None, yaw or None) of a start/goal given as a cell or a world Pose."""
+    if isinstance(spec, Pose):
+        if not (math.isfinite(spec.x) and math.isfinite(spec.y)):
+            raise _BadInput(f"{what} pose must be finite, got {spec!r}")
+        cell = grid.layout.world_to_cell(np.array([[spec.x, spec.y]]))[0]
+        y = yaw if yaw is not None else spec.yaw
+        return (int(cell[0]), int(cell[1])), Pose(spec.x, spec.y, y), y
+    if isinstance(spec, Hex):
+        return (spec.q, spec.r), None, yaw
+    arr = np.asarray(spec)
+    if arr.shape != (2,) or not np.issubdtype(arr.dtype, np.integer):
+        raise _BadInput(f"{what} must be a Hex, an integer (q, r) pair or a Pose, got {spec!r}")
+    return (int(arr[0]), int(arr[1])), None, yaw
+
+
+def _window_before(cells: np.ndarray, idx: int, history: int) -> np.ndarray:
+    """The lifted-state window ending at cell ``idx``: ``history`` cells, fewer at the start."""
+    return cells[max(0, idx - history + 1) : idx + 1]
+
+
+def plan(
+    grid: HexGrid,
+    start: EndpointSpec,
+    goal: EndpointSpec,
+    *,
+    r_min: float,
+    start_yaw: float | None = None,
+    goal_yaw: float | None = None,
+    model: str | MotionModel = "c3",
+    cost_table: str | Mapping[int, float] = "curvature_penalty",
+    w_n: float = 1.0,
+    w_kappa: float = 5.0,
+    heuristic: str = "obstacle_aware",
+    timeout_s: float = 10.0,
+    sample_spacing: float | None = None,
+    obstacles: ObstacleDistance | None = None,
+    footprint_radius: float | None = None,
+    max_research: int = 8,
+    trace: bool = False,
+    goal_yaw_tolerance: float = DEFAULT_GOAL_YAW_TOLERANCE,
+) -> PlanResult:
+    """Plan a drivable path from ``start`` to ``goal`` on ``grid``.
+
+    ``start`` / ``goal``: a cell (Hex or integer (q, r)) or a world Pose; a yaw (``start_yaw`` /
+    ``goal_yaw`` in rad, or the Pose's) becomes the nearest hex direction for the search (design.md
+    section 4) and the exact start yaw / the goal yaw within ``goal_yaw_tolerance`` for the
+    smoother. A cell start begins at the cell centre, heading along the first step when no yaw is
+    given. ``r_min`` (m) bounds the curvature; ``obstacles`` (with ``distance(xy) -> (M,)``) and
+    ``footprint_radius`` (m) add the clearance check to the certificate. The remaining keywords
+    go to planner.search.search (``timeout_s`` is the budget of each search).
+
+    Returns a PlanResult: OK with the grid path, smooth path and an ok certificate; a search
+    failure code; SMOOTHING_FAILED when no grid path could be smoothed within ``max_research``
+    re-searches (or a certificate failed); INVALID_INPUT for bad arguments. Never raises for
+    these.
+    """
+    t_start = time.perf_counter()
+    timing = {"search": 0.0, "smooth": 0.0, "certify": 0.0}
+
+    def result(status, message, start_ep=None, goal_ep=None, sres=None, spath=None, cert=None, attempts=0):
+        timing["total"] = time.perf_counter() - t_start
+        return PlanResult(status, message, grid, start_ep, goal_ep, sres, spath, cert, float(r_min), dict(timing), attempts)
+
+    try:
+        if not isinstance(grid, HexGrid):
+            raise _BadInput(f"grid must be a HexGrid, got {type(grid).__name__}")
+        if isinstance(r_min, bool) or not isinstance(r_min, (int, float, np.integer, np.floating)) or not (
+            math.isfinite(r_min) and r_min > 0
+        ):
+            raise _BadInput(f"r_min must be a positive number, got {r_min!r}")
+        if sample_spacing is not None and not (math.isfinite(sample_spacing) and sample_spacing > 0):
+            raise _BadInput(f"sample_spacing must be positive, got {sample_spacing!r}")
+        if not isinstance(max_research, int) or max_research < 0:
+            raise _BadInput(f"max_research must be an integer >= 0, got {max_research!r}")
+        for name, v in (("start_yaw", start_yaw), ("goal_yaw", goal_yaw)):
+            if v is not None and not math.isfinite(v):
+                raise _BadInput(f"{name} must be finite, got {v!r}")
+        start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
+        goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")
+        history = model.history_cells if isinstance(model, MotionModel) else c3_model("curvature_penalty").history_cells
+    except _BadInput as exc:
+        return result(Status.INVALID_INPUT, str(exc))
+
+    layout = grid.layout
+    start_d = None if s_yaw is None else int(layout.nearest_direction(s_yaw))
+    goal_d = None if g_yaw is None else int(layout.nearest_direction(g_yaw))
+    start_ep = Endpoint(start_c, start_d, start_pose)
+    goal_ep = Endpoint(goal_c, goal_d, goal_pose)
+
+    forbidden: list[np.ndarray] = []
+    last_reason = ""
+    sres = None
+    for attempt in range(max_research + 1):
+        t = time.perf_counter()
+        sres = search(
+            grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+            cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+            trace=trace, forbidden=forbidden,
+        )  # fmt: skip
+        timing["search"] += time.perf_counter() - t
+        if sres.status is not Status.OK:
+            if attempt == 0:
+                return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
+            return result(
+                Status.SMOOTHING_FAILED,
+                f"no smoothable grid path after {attempt} re-search(es); last smoother failure: {last_reason}",
+                start_ep, goal_ep, sres, attempts=attempt,
+            )
+        cells = sres.path.cells
+        centre = layout.cell_to_world(cells[:1])[0]
+        if start_pose is not None:
+            p0 = (start_pose.x, start_pose.y)
+        else:
+            p0 = (float(centre[0]), float(centre[1]))
+        if s_yaw is not None:
+            yaw0 = float(s_yaw)
+        elif len(cells) > 1:
+            yaw0 = float(layout.direction_angle(int(sres.path.directions[0])))
+        else:
+            yaw0 = layout.rotation
+        t = time.perf_counter()
+        sm = smooth(
+            layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+            goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
+        )  # fmt: skip
+        timing["smooth"] += time.perf_counter() - t
+        if not sm.ok:
+            last_reason = sm.reason
+            # the first cell the smoother could not reach; a goal-yaw failure blames the goal cell
+            blocked = len(cells) - 1 if sm.failed_portal is None else min(sm.failed_portal + 1, len(cells) - 1)
+            forbidden.append(_window_before(cells, blocked, history))
+            continue
+        t = time.perf_counter()
+        cert = certify(
+            sm.path, layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+            goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
+        )  # fmt: skip
+        timing["certify"] += time.perf_counter() - t
+        if not cert.ok:
+            return result(
+                Status.SMOOTHING_FAILED, "certificate failed: " + "; ".join(cert.reasons),
+                start_ep, goal_ep, sres, sm.path, cert, attempt,
+            )  # fmt: skip
+        return result(Status.OK, "ok", start_ep, goal_ep, sres, sm.path, cert, attempt)
+    return result(
+        Status.SMOOTHING_FAILED,
+        f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
+        start_ep, goal_ep, sres, attempts=max_research,
+    )
