@@ -63,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     prep: dict[str, float] = {}
     best_paths = {}
     t_start = time.perf_counter()
+    for peer in active:
+        peer.warm_up()
     for sc in scenarios:
         problem = Problem(sc)
         for peer in active:
@@ -98,7 +100,10 @@ def main(argv: list[str] | None = None) -> int:
             cert = runs[0].extra.get("certificate")
             if cert is not None:
                 note = "certificate " + ("ok" if cert["ok"] else "FAILED: " + "; ".join(cert["reasons"]))
-            elif runs[0].status not in ("ok",):
+            elif "state_checks" in runs[0].extra:
+                rate = sum(r.extra["state_checks"] for r in runs) / max(sum(r.time_s for r in runs), 1e-9)
+                note = f"{rate / 1e6:.2f} M state checks/s (Python callback)"
+            elif runs[0].status != "ok":
                 note = runs[0].status
             row = summarise(runs, mets, note=note)
             rows.append(row)

@@ -75,6 +75,9 @@ class Peer:
     def prepare(self, problem: Problem) -> None:
         """Per-scenario preprocessing outside the timed call (default: none)."""
 
+    def warm_up(self) -> None:
+        """One untimed call on a tiny problem before any timing (JIT compilation; default: none)."""
+
     def run(self, problem: Problem, seed: int) -> Run:
         raise NotImplementedError
 
@@ -160,7 +163,10 @@ class OmplPeer(Peer):
         space.setBounds(bounds)
         ss = og.SimpleSetup(space)
 
+        checks = [0]
+
         def valid(state) -> bool:
+            checks[0] += 1
             c = int((state.getX() - x0) / res)
             r = int((state.getY() - y0) / res)
             return 0 <= r < h and 0 <= c < w and bool(allowed[r, c])
@@ -182,8 +188,9 @@ class OmplPeer(Peer):
         if exact:
             ss.simplifySolution(self.simplify_s)
         elapsed = time.perf_counter() - t0
+        extra = {"state_checks": checks[0]}
         if not exact:
-            return Run(self.name, sc.name, seed, "no solution", elapsed, honours_headings=True)
+            return Run(self.name, sc.name, seed, "no solution", elapsed, honours_headings=True, extra=extra)
         path = ss.getSolutionPath()
         # exact Dubins samples at about 0.025 m: OMPL splits the count over segments with rounding, and
         # every gap must stay under the metrics' 0.05 m or it is subdivided along a chord
@@ -197,7 +204,7 @@ class OmplPeer(Peer):
             elapsed,
             pts,
             honours_headings=True,
-            extra={"ompl_length": float(path.length())},
+            extra={**extra, "ompl_length": float(path.length())},
         )
 
 
@@ -309,6 +316,26 @@ class _HexpathBase(Peer):
         return grid, tuple(int(v) for v in ends[0]), tuple(int(v) for v in ends[1])
 
 
+    def warm_up(self) -> None:
+        """Plan once on a small empty field so numba's compilation (or cache load) is not timed."""
+        from .scenarios import MapRaster, _canvas
+
+        sc = Scenario(
+            name="_warm_up",
+            kind="synthetic",
+            description="",
+            raster=MapRaster(_canvas(16.0, 16.0, 0.1), 0.1),
+            r_min_m=2.0,
+            footprint_m=0.3,
+            start=(4.0, 8.0, 0.0),
+            goal=(12.0, 10.0, math.pi / 2),
+        )
+        problem = Problem(sc)
+        self.prepare(problem)
+        self.run(problem, 0)
+        del self._grids[sc.name], self.prep_s[sc.name]
+
+
 class HexpathUnconstrainedPeer(_HexpathBase):
     """hexpath's A* with model="unconstrained": any chain of adjacent free hex cells, no curvature
     cost, no headings; the path is the polyline of cell centres (the baseline of the search)."""
@@ -342,13 +369,14 @@ class HexpathPlanPeer(_HexpathBase):
         super().__init__()
         if self.available:
             try:
-                from planner import plan  # noqa: F401
+                from planner.planning import plan  # noqa: F401
             except ImportError:
                 self.available, self.reason = False, "not merged yet: planner.plan"
 
     def run(self, problem: Problem, seed: int) -> Run:
         from hexgrid import CellState, Obstacles, OccupancyRaster
-        from planner import Pose, plan
+        from planner import Pose
+        from planner.planning import plan
 
         sc = problem.scenario
         grid = self._grids[sc.name]
