@@ -47,6 +47,27 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def _note(run: Run) -> str:
+    """The table's note: hexpath's certificate and stage times, OMPL's check rate, or the failure."""
+    cert = run.extra.get("certificate")
+    timing = run.extra.get("timing", {})
+    stages = ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in timing.items() if k != "total")
+    if cert is not None:
+        if cert["ok"]:
+            text = (
+                f"certificate ok (κ {cert['max_abs_kappa']:.3f}, clearance {cert['min_clearance']:.2f} m, "
+                f"corridor margin {cert['min_margin_to_corridor']:.3f} m)"
+            )
+        else:
+            text = "certificate FAILED: " + "; ".join(cert["reasons"])
+        return text + (f"; {stages}" if stages else "") + (f"; {run.extra['research_attempts']} re-search" if run.extra.get("research_attempts") else "")
+    if run.status != "ok":
+        return run.status + (f": {run.extra['message']}" if run.extra.get("message") else "")
+    if "state_checks" in run.extra:
+        return f"{run.extra['state_checks'] / 1e3:.0f} k state checks (Python callback)"
+    return ""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     seeds = args.seeds if args.seeds is not None else (1 if args.quick else 3)
@@ -96,16 +117,7 @@ def main(argv: list[str] | None = None) -> int:
                         best_paths[(sc.name, peer.name)] = run.points
                 runs.append(run)
                 mets.append(m)
-            note = ""
-            cert = runs[0].extra.get("certificate")
-            if cert is not None:
-                note = "certificate " + ("ok" if cert["ok"] else "FAILED: " + "; ".join(cert["reasons"]))
-            elif "state_checks" in runs[0].extra:
-                rate = sum(r.extra["state_checks"] for r in runs) / max(sum(r.time_s for r in runs), 1e-9)
-                note = f"{rate / 1e6:.2f} M state checks/s (Python callback)"
-            elif runs[0].status != "ok":
-                note = runs[0].status
-            row = summarise(runs, mets, note=note)
+            row = summarise(runs, mets, note=_note(runs[0]))
             rows.append(row)
             print(
                 f"{sc.name:26s} {peer.name:26s} {row.successes}/{row.runs} {row.time_median_s * 1000:9.1f} ms"

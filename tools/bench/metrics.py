@@ -134,23 +134,39 @@ class ClearanceField:
     def distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance (m) to the nearest obstacle square for points (N, 2); 0 inside one."""
         p = np.asarray(xy, dtype=float).reshape(-1, 2)
-        res = self.raster.resolution_m
-        half = 0.5 * res
-        k = min(16, len(self._centres))
-        d_c, idx = self._tree.query(p, k=k)
-        d_c, idx = d_c.reshape(len(p), k), idx.reshape(len(p), k)
-        off = np.abs(p[:, None, :] - self._centres[idx])
-        sq = np.hypot(np.maximum(off[..., 0] - half, 0.0), np.maximum(off[..., 1] - half, 0.0))
-        best = sq.min(axis=1)
-        # a square whose centre is farther than best + res/sqrt(2) cannot be nearer: check the k-th
-        unsure = np.nonzero(d_c[:, -1] < best + res / math.sqrt(2.0))[0]
-        for i in unsure:
-            cand = self._tree.query_ball_point(p[i], best[i] + res / math.sqrt(2.0))
-            o = np.abs(p[i] - self._centres[cand])
-            best[i] = np.hypot(np.maximum(o[:, 0] - half, 0.0), np.maximum(o[:, 1] - half, 0.0)).min()
+        best = np.full(len(p), np.inf)
+        todo = np.arange(len(p))
+        # k nearest square centres; a square whose centre is farther than best + res/sqrt(2) cannot
+        # be nearer, so a point is settled once its k-th centre is that far. Long walls need large
+        # k (many squares at almost the same distance): grow k for the unsettled points only.
+        for k in (16, 128, 1024):
+            k = min(k, len(self._centres))
+            best[todo], settled = self._nearest_squares(p[todo], k)
+            todo = todo[~settled]
+            if len(todo) == 0 or k == len(self._centres):
+                break
+        for i in todo:  # rare: exhaustive ball query
+            cand = self._tree.query_ball_point(p[i], best[i] + self._slack)
+            best[i] = self._square_distance(p[i : i + 1], self._centres[cand][None, :, :]).min()
         r, c, inside = self.raster.pixel_of(p)
         best[~inside | self.raster.obstacle[r, c]] = 0.0
         return best
+
+    @property
+    def _slack(self) -> float:
+        return self.raster.resolution_m / math.sqrt(2.0)
+
+    def _square_distance(self, p: np.ndarray, centres: np.ndarray) -> np.ndarray:
+        """Distance from points (N, 2) to squares centred at ``centres`` (N, K, 2), shape (N, K)."""
+        half = 0.5 * self.raster.resolution_m
+        off = np.abs(p[:, None, :] - centres)
+        return np.hypot(np.maximum(off[..., 0] - half, 0.0), np.maximum(off[..., 1] - half, 0.0))
+
+    def _nearest_squares(self, p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        d_c, idx = self._tree.query(p, k=k)
+        d_c, idx = d_c.reshape(len(p), k), idx.reshape(len(p), k)
+        best = self._square_distance(p, self._centres[idx]).min(axis=1)
+        return best, d_c[:, -1] >= best + self._slack
 
 
 def collision_free(xy: np.ndarray, raster: MapRaster, allowed: np.ndarray) -> bool:

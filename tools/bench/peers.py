@@ -293,10 +293,12 @@ class _HexpathBase(Peer):
     def __init__(self) -> None:
         self.available, self.reason = hexpath_available()
         self._grids: dict[str, object] = {}
+        self._obstacles: dict[str, object] = {}
         self.prep_s: dict[str, float] = {}
 
     def prepare(self, problem: Problem) -> None:
-        """Inflate the scenario's obstacle raster into a hex grid once (timed as prep, not plan)."""
+        """Inflate the scenario's obstacle raster into a hex grid once and build the raw-obstacle
+        distance structure the certificate reads (timed as prep, not plan)."""
         from hexgrid import CellState, Obstacles, OccupancyRaster, inflate
 
         sc = problem.scenario
@@ -305,9 +307,12 @@ class _HexpathBase(Peer):
         states = np.where(sc.raster.obstacle, CellState.OCCUPIED, CellState.FREE).astype(np.uint8)
         raster = OccupancyRaster(states, sc.raster.resolution_m, (*sc.raster.origin, 0.0))
         t0 = time.perf_counter()
-        grid = inflate(Obstacles.from_raster(raster), hex_layout(sc), sc.footprint_m)
+        obstacles = Obstacles.from_raster(raster)
+        grid = inflate(obstacles, hex_layout(sc), sc.footprint_m)
+        obstacles.distance(np.array([sc.start[:2]]))  # builds its lookup structures once
         self.prep_s[sc.name] = time.perf_counter() - t0
         self._grids[sc.name] = grid
+        self._obstacles[sc.name] = obstacles
 
     def _cells(self, problem: Problem):
         sc = problem.scenario
@@ -333,7 +338,7 @@ class _HexpathBase(Peer):
         problem = Problem(sc)
         self.prepare(problem)
         self.run(problem, 0)
-        del self._grids[sc.name], self.prep_s[sc.name]
+        del self._grids[sc.name], self._obstacles[sc.name], self.prep_s[sc.name]
 
 
 class HexpathUnconstrainedPeer(_HexpathBase):
@@ -374,14 +379,12 @@ class HexpathPlanPeer(_HexpathBase):
                 self.available, self.reason = False, "not merged yet: planner.plan"
 
     def run(self, problem: Problem, seed: int) -> Run:
-        from hexgrid import CellState, Obstacles, OccupancyRaster
         from planner import Pose
         from planner.planning import plan
 
         sc = problem.scenario
         grid = self._grids[sc.name]
-        states = np.where(sc.raster.obstacle, CellState.OCCUPIED, CellState.FREE).astype(np.uint8)
-        obstacles = Obstacles.from_raster(OccupancyRaster(states, sc.raster.resolution_m, (*sc.raster.origin, 0.0)))
+        obstacles = self._obstacles[sc.name]
         t0 = time.perf_counter()
         result = plan(
             grid,
@@ -396,6 +399,8 @@ class HexpathPlanPeer(_HexpathBase):
         extra = {
             "certificate": result.certificate.as_dict() if result.certificate is not None else None,
             "research_attempts": result.research_attempts,
+            "timing": dict(result.timing),
+            "message": result.message,
         }
         if not result.ok or result.smooth is None:
             return Run(self.name, sc.name, seed, result.status.value, elapsed, honours_headings=True, extra=extra)
