@@ -39,7 +39,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m tools.bench", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="smoke run: the quick scenarios, 1 repeat, 0.25 s budgets")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks.md", help="markdown file to update")
-    ap.add_argument("--seeds", type=int, default=None, help="repeats of the randomised peers (default 3, quick 1)")
+    ap.add_argument("--seeds", type=int, default=None, help="repeats per peer and scenario, OMPL seeds (default 3, quick 1)")
     ap.add_argument("--budgets", default=None, help="OMPL time budgets in s, comma separated (default 1,5; quick 0.25)")
     ap.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
     ap.add_argument("--scenarios", type=Path, default=SCENARIO_FILE, help="scenario file (TOML)")
@@ -94,9 +94,9 @@ def main(argv: list[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001 - a peer that cannot start is a row, not a crash
                 rows.append(summarise([Run(peer.name, sc.name, 0, "error", 0.0)], [None], note=f"prepare failed: {exc}"))
                 continue
-            prep.update(getattr(peer, "prep_s", {}))
+            prep.update(peer.prep_s)
             runs, mets = [], []
-            for seed in range(seeds if peer.randomised else 1):
+            for seed in range(seeds):
                 try:
                     run = peer.run(problem, seed)
                 except Exception as exc:  # noqa: BLE001
@@ -133,9 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         plot_paths(img_dir / "bench_paths.png", scenarios, best_paths, peer_names)
         plot_time_length(img_dir / "bench_time_length.png", rows, peer_names)
         images = ["img/bench_paths.png", "img/bench_time_length.png"]
-    command = "python -m tools.bench" + (" --quick" if args.quick else "")
-    if argv:
-        command = "python -m tools.bench " + " ".join(str(a) for a in argv)
+    given = sys.argv[1:] if argv is None else argv
+    command = " ".join(["python -m tools.bench", *map(str, given)])
     section = render_section(
         command=command,
         scenarios=scenarios,

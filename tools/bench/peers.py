@@ -19,8 +19,12 @@ from functools import cached_property
 
 import numpy as np
 
+from hexgrid import CellState, Layout, Obstacles, OccupancyRaster, inflate
+from planner import Pose, search
+from planner.planning import plan
+
 from .metrics import ClearanceField, arc_points
-from .scenarios import Scenario
+from .scenarios import Scenario, open_field
 
 #: hexpath c3 model: r_min / r_c <= 3.329 (design.md section 4); the grid uses the largest cells.
 C3_RATIO = 3.329
@@ -65,12 +69,12 @@ class Run:
 
 
 class Peer:
-    """Base: ``name``, ``randomised`` (run once per seed), ``available`` / ``reason``."""
+    """Base: ``name``, ``available`` / ``reason`` (an optional package is missing)."""
 
     name = "peer"
-    randomised = False
     available = True
     reason = ""
+    prep_s: dict[str, float] = {}  # per-scenario preprocessing time (s), for peers that report it
 
     def prepare(self, problem: Problem) -> None:
         """Per-scenario preprocessing outside the timed call (default: none)."""
@@ -113,13 +117,12 @@ class OmplPeer(Peer):
     The validity checker reads the centre-allowed raster at the state's pixel; motions are checked
     every <= res / 2 along the Dubins curve (state validity checking resolution = res / 2 divided
     by the space's maximum extent). After ``solve(budget)`` an exact solution is simplified with
-    ``SimpleSetup.simplifySolution`` (OMPL's PathSimplifier) within the remaining budget's time,
-    then interpolated along its Dubins curves every ~0.025 m. OMPL's global seed is fixed once per
+    ``SimpleSetup.simplifySolution`` (OMPL's PathSimplifier; at most ``simplify_s``, counted in
+    the plan time), then interpolated along its Dubins curves every ~0.025 m. OMPL's global seed is fixed once per
     process; the "seed" of a run is the repeat index (each planner instance draws a new seed from
     OMPL's seed sequence).
     """
 
-    randomised = True
     _PLANNERS = ("RRTstar", "BITstar", "RRTConnect")
 
     def __init__(self, planner: str, budget_s: float, simplify_s: float = 0.2) -> None:
@@ -266,41 +269,21 @@ class PyAstarPeer(Peer):
 # hexpath
 
 
-def hexpath_available() -> tuple[bool, str]:
-    """Whether the hexpath pieces the benchmark runs are importable (they land on separate
-    branches: hexgrid.inflate, planner.search, planner.plan)."""
-    missing = []
-    try:
-        from hexgrid import Obstacles, inflate  # noqa: F401
-    except ImportError:
-        missing.append("hexgrid.inflate/Obstacles")
-    try:
-        from planner import search  # noqa: F401
-    except ImportError:
-        missing.append("planner.search")
-    return (not missing, "not merged yet: " + ", ".join(missing) if missing else "")
-
-
 def hex_layout(sc: Scenario):
     """The hex layout of a scenario: r_c = r_min / 3.329 (the c3 model's largest cells), cell (0, 0)
     centred on the start position, rotation 0."""
-    from hexgrid import Layout
-
     return Layout(sc.r_min_m / C3_RATIO, origin=(sc.start[0], sc.start[1]))
 
 
 class _HexpathBase(Peer):
-    def __init__(self) -> None:
-        self.available, self.reason = hexpath_available()
-        self._grids: dict[str, object] = {}
-        self._obstacles: dict[str, object] = {}
-        self.prep_s: dict[str, float] = {}
+    # shared by both hexpath peers: the grid and obstacles of a scenario are built once
+    _grids: dict[str, object] = {}
+    _obstacles: dict[str, object] = {}
+    prep_s: dict[str, float] = {}
 
     def prepare(self, problem: Problem) -> None:
         """Inflate the scenario's obstacle raster into a hex grid once and build the raw-obstacle
         distance structure the certificate reads (timed as prep, not plan)."""
-        from hexgrid import CellState, Obstacles, OccupancyRaster, inflate
-
         sc = problem.scenario
         if sc.name in self._grids:
             return
@@ -320,16 +303,13 @@ class _HexpathBase(Peer):
         ends = grid.layout.world_to_cell(np.array([sc.start[:2], sc.goal[:2]]))
         return grid, tuple(int(v) for v in ends[0]), tuple(int(v) for v in ends[1])
 
-
     def warm_up(self) -> None:
-        """Plan once on a small empty field so numba's compilation (or cache load) is not timed."""
-        from .scenarios import MapRaster, _canvas
-
+        """Plan once on the empty open field so numba's compilation (or cache load) is not timed."""
         sc = Scenario(
             name="_warm_up",
             kind="synthetic",
             description="",
-            raster=MapRaster(_canvas(16.0, 16.0, 0.1), 0.1),
+            raster=open_field(),
             r_min_m=2.0,
             footprint_m=0.3,
             start=(4.0, 8.0, 0.0),
@@ -348,8 +328,6 @@ class HexpathUnconstrainedPeer(_HexpathBase):
     name = "hexpath unconstrained"
 
     def run(self, problem: Problem, seed: int) -> Run:
-        from planner import search
-
         sc = problem.scenario
         grid, start, goal = self._cells(problem)
         t0 = time.perf_counter()
@@ -370,18 +348,7 @@ class HexpathPlanPeer(_HexpathBase):
 
     name = "hexpath plan"
 
-    def __init__(self) -> None:
-        super().__init__()
-        if self.available:
-            try:
-                from planner.planning import plan  # noqa: F401
-            except ImportError:
-                self.available, self.reason = False, "not merged yet: planner.plan"
-
     def run(self, problem: Problem, seed: int) -> Run:
-        from planner import Pose
-        from planner.planning import plan
-
         sc = problem.scenario
         grid = self._grids[sc.name]
         obstacles = self._obstacles[sc.name]

@@ -206,9 +206,11 @@ def render_section(
         f"- Machine: {machine_description()}. The machine is shared with other jobs, so absolute times are noisy; "
         "ratios measured in the same run are the figures to quote.",
         f"- Versions: {package_versions()}.",
-        f"- Randomised peers (OMPL) run {seeds} repeat(s) per scenario; deterministic peers run once "
-        "(hexpath and pyastar2d are deterministic). Time is wall clock around the planner call only, median and "
-        "p95 over repeats; map preprocessing (inflation, allowed raster, weights) is excluded for every peer.",
+        f"- Every peer runs {seeds} repeat(s) per scenario: OMPL with a new random seed each time, the "
+        "deterministic peers (hexpath, pyastar2d) as timing repeats. Time is wall clock around the planner call "
+        "only, median and p95 over repeats, after one untimed warm-up call per peer (numba compilation); map "
+        "preprocessing (hex inflation and the obstacle distance structure, the allowed raster, pyastar2d's weight "
+        "array) is excluded for every peer.",
         "- Success = the planner returned a path and the re-check passed: every point of the path at ≤ half the "
         "map resolution lies on a pixel whose centre is at least the footprint radius from every obstacle pixel "
         "(the same \"centre allowed\" raster the OMPL validity checker and pyastar2d read; the map's outside counts "
@@ -221,6 +223,18 @@ def render_section(
         "worst over successful repeats, length the median.",
         "- \"headings\": whether the peer honours the start and goal yaw (pyastar2d and hexpath's unconstrained "
         "model plan positions only).",
+    ]
+    parts += [
+        "- Peers as configured here: OMPL `DubinsStateSpace(r_min)` (forward only) with `SimpleSetup`, default "
+        "planner parameters and optimisation objective (path length), `solve(budget)` then `simplifySolution(0.2 s)`; "
+        "RRT* and BIT* are anytime planners and use their whole budget unless BIT* proves its solution optimal (a "
+        "direct Dubins curve); RRTConnect stops at its first solution. The validity checker is a Python callable "
+        "(nanobind), so every state check crosses into Python: a C++ checker would make OMPL faster, the note column "
+        "gives the number of checks. pyastar2d charges the entered pixel's weight per move, diagonals included (a "
+        "Chebyshev metric), so its paths zig-zag among equal-cost alternatives and can cut the corner between two "
+        "blocked pixels (the re-check reports that as a collision). hexpath uses the c3 model's largest cells, "
+        "r_c = r_min / 3.329, on a layout centred on the start; a passage narrower than about two cells plus the "
+        "footprint is out of its reach at that cell size (issue 10, finer cells, addresses it).",
     ]
     if skipped:
         parts.append(f"- Skipped (data absent): {', '.join(skipped)}.")

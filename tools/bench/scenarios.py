@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -120,7 +120,6 @@ class Scenario:
     goal: tuple[float, float, float]
     quick: bool = False
     source: str = ""
-    notes: tuple[str, ...] = field(default_factory=tuple)
 
     @cached_property
     def allowed(self) -> np.ndarray:
