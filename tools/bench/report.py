@@ -13,6 +13,7 @@ import math
 import os
 import platform
 import re
+import subprocess
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -124,7 +125,7 @@ def summary_table(rows: list[Row], scenarios: list[Scenario]) -> str:
     the best drivable (κ-feasible) peer length."""
     peers = sorted({r.peer for r in rows if r.peer != HEXPATH}, key=lambda p: [r.peer for r in rows].index(p))
     head = "| scenario | hexpath plan | best drivable peer (length) | length ratio | " + " | ".join(
-        f"time ratio vs {p}" for p in peers
+        f"time ÷ {p}" for p in peers
     )
     lines = [head + " |", "| --- | --- | --- | ---: | " + " | ".join("---:" for _ in peers) + " |"]
     for sc in scenarios:
@@ -144,7 +145,7 @@ def summary_table(rows: list[Row], scenarios: list[Scenario]) -> str:
         cells = []
         for p in peers:
             r = rs.get(p)
-            if hx is None or r is None or r.time_median_s <= 0:
+            if hx is None or r is None or not hx.successes or not r.successes or r.time_median_s <= 0:
                 cells.append("–")
             else:
                 cells.append(f"{hx.time_median_s / r.time_median_s:.3g}")
@@ -175,9 +176,26 @@ def machine_description() -> str:
     )
 
 
+def _hexpath_version() -> str:
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        import tomllib
+
+        ver = tomllib.loads((repo / "pyproject.toml").read_text())["project"]["version"]
+    except (OSError, KeyError, ValueError):
+        ver = "?"
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"hexpath {ver}" + (f" (git {commit})" if commit else "")
+
+
 def package_versions() -> str:
-    out = []
-    for name in ("numpy", "scipy", "numba", "opencv-python-headless", "ompl", "pyastar2d", "hexpath"):
+    out = [_hexpath_version()]
+    for name in ("numpy", "scipy", "numba", "opencv-python-headless", "ompl", "pyastar2d"):
         try:
             out.append(f"{name} {version(name)}")
         except PackageNotFoundError:
@@ -242,8 +260,10 @@ def render_section(
         parts.append(f"- Not run: {peer} — {why}.")
     parts += ["", "### Summary", ""]
     parts += [
-        "Time ratio = hexpath plan's median time / the peer's median time (below 1: hexpath is faster). Length "
-        "ratio = hexpath plan's length / the shortest path among peers that succeeded with κ ≤ 1/r_min.",
+        "\"time ÷ peer\" = hexpath plan's median time / that peer's median time, where both succeeded (below 1: "
+        "hexpath is faster). Length ratio = hexpath plan's length / the shortest path among the peers that "
+        "succeeded with κ ≤ 1/r_min (\"drivable\"); pyastar2d's and the unconstrained model's paths are never "
+        "drivable, they are the no-curvature baselines.",
         "",
         summary_table(rows, scenarios),
         "",
@@ -304,17 +324,17 @@ def write_section(doc: Path, section: str) -> None:
 # ---------------------------------------------------------------------------------------------
 # plots (opencv)
 
-_COLOURS = [
-    (40, 40, 220),  # hexpath plan: red (BGR)
-    (40, 160, 240),
-    (200, 120, 30),
-    (230, 180, 90),
-    (60, 160, 60),
-    (150, 60, 150),
-    (90, 90, 200),
-    (30, 200, 200),
-    (120, 120, 120),
-    (200, 60, 200),
+_COLOURS = [  # BGR, in default_peers order
+    (30, 30, 220),  # hexpath plan: red
+    (0, 150, 255),  # hexpath unconstrained: orange
+    (200, 90, 20),  # pyastar2d: blue
+    (230, 200, 80),  # pyastar2d + Chaikin: light blue
+    (40, 160, 40),  # RRTConnect 1 s: green
+    (160, 50, 140),  # RRT* 1 s: purple
+    (40, 90, 140),  # BIT* 1 s: brown
+    (20, 190, 190),  # RRTConnect 5 s: olive
+    (130, 130, 130),  # RRT* 5 s: grey
+    (220, 60, 230),  # BIT* 5 s: magenta
 ]
 
 
@@ -355,7 +375,9 @@ def plot_paths(
             tip = p + np.round(14 * np.array([math.cos(pose[2]), -math.sin(pose[2])])).astype(np.int32)
             cv2.circle(canvas, tuple(int(v) for v in p), 4, col, -1)
             cv2.arrowedLine(canvas, tuple(int(v) for v in p), tuple(int(v) for v in tip), col, 2, tipLength=0.4)
-        cv2.putText(canvas, sc.name, (6, tile - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 180), 1, cv2.LINE_AA)
+        (tw, th), _ = cv2.getTextSize(sc.name, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+        cv2.rectangle(canvas, (2, tile - 14 - th), (10 + tw, tile - 3), (255, 255, 255), -1)
+        cv2.putText(canvas, sc.name, (6, tile - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
         cv2.rectangle(canvas, (0, 0), (tile - 1, tile - 1), (120, 120, 120), 1)
         tiles.append(canvas)
     cols = min(len(tiles), 4)
@@ -388,17 +410,19 @@ def plot_time_length(path: Path, rows: list[Row], peers: list[str], size: int = 
         tmax = math.ceil(math.log10(max(p[1] for p in pts)) + 1e-9)
         tmax = max(tmax, tmin + 1)
         lmax = max(1.5, min(max(p[2] for p in pts), 3.0))
+        lmin = min(0.95, math.floor(min(p[2] for p in pts) * 20) / 20)
 
         def to_px(t: float, l: float) -> tuple[int, int]:
             u = m + (math.log10(max(t, 1e-5)) - tmin) / (tmax - tmin) * (size - 2 * m)
-            v = size - m - (min(l, lmax) - 1.0 + 0.05) / (lmax - 0.95) * (size - 2 * m)
+            v = size - m - (min(l, lmax) - lmin) / (lmax - lmin) * (size - 2 * m)
             return int(u), int(v)
 
         for e in range(tmin, tmax + 1):
             u, _ = to_px(10.0**e, 1.0)
             cv2.line(img, (u, m), (u, size - m), (230, 230, 230), 1)
             cv2.putText(img, f"1e{e} s", (u - 18, size - m + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
-        for l in np.arange(1.0, lmax + 1e-9, 0.25):
+        step = 0.1 if lmax - lmin <= 1.0 else 0.25
+        for l in np.arange(math.ceil(lmin / step) * step, lmax + 1e-9, step):
             _, v = to_px(1.0, l)
             cv2.line(img, (m, v), (size - m, v), (230, 230, 230), 1)
             cv2.putText(img, f"{l:.2f}", (8, v + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
