@@ -101,16 +101,6 @@ def _import_ompl():
 _OMPL_SEEDED = False
 
 
-def ompl_version() -> str | None:
-    try:
-        from importlib.metadata import version
-
-        _import_ompl()
-        return version("ompl")
-    except Exception:  # noqa: BLE001 - any import problem means "not installed"
-        return None
-
-
 class OmplPeer(Peer):
     """OMPL geometric planning in a Dubins state space (turning radius r_min, forward only).
 
@@ -118,9 +108,9 @@ class OmplPeer(Peer):
     every <= res / 2 along the Dubins curve (state validity checking resolution = res / 2 divided
     by the space's maximum extent). After ``solve(budget)`` an exact solution is simplified with
     ``SimpleSetup.simplifySolution`` (OMPL's PathSimplifier; at most ``simplify_s``, counted in
-    the plan time), then interpolated along its Dubins curves every ~0.025 m. OMPL's global seed is fixed once per
-    process; the "seed" of a run is the repeat index (each planner instance draws a new seed from
-    OMPL's seed sequence).
+    the plan time), then interpolated along its Dubins curves every ~0.025 m. OMPL's global seed is
+    fixed once per process; the "seed" of a run is the repeat index (each planner instance draws a
+    new seed from OMPL's seed sequence).
     """
 
     _PLANNERS = ("RRTstar", "BITstar", "RRTConnect")
@@ -170,8 +160,8 @@ class OmplPeer(Peer):
 
         def valid(state) -> bool:
             checks[0] += 1
-            c = int((state.getX() - x0) / res)
-            r = int((state.getY() - y0) / res)
+            c = math.floor((state.getX() - x0) / res)
+            r = math.floor((state.getY() - y0) / res)
             return 0 <= r < h and 0 <= c < w and bool(allowed[r, c])
 
         ss.setStateValidityChecker(valid)

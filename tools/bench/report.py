@@ -43,6 +43,7 @@ class Row:
     kappa_ok: bool | None  # every successful run
     cusps: int | None
     min_clearance_m: float | None
+    clearance_ok: bool | None  # every successful run keeps footprint - res/sqrt(2)
     headings: bool
     note: str = ""
 
@@ -70,6 +71,7 @@ def summarise(runs: list[Run], metrics: list[PathMetrics | None], note: str = ""
         kappa_ok=all(m.kappa_ok for m in ok) if ok else None,
         cusps=int(max(m.cusps for m in ok)) if ok else None,
         min_clearance_m=float(min(m.min_clearance_m for m in ok)) if ok else None,
+        clearance_ok=all(m.clearance_ok for m in ok) if ok else None,
         headings=runs[0].honours_headings,
         note=note,
     )
@@ -109,7 +111,8 @@ def scenario_table(sc: Scenario, rows: list[Row], prep: dict[str, float]) -> str
             succ += f" ({r.found - r.successes} collide)"
         lines.append(
             f"| {r.peer} | {succ} | {_t(r.time_median_s)} | {_t(r.time_p95_s)} | {_f(r.length_m)} | "
-            f"{_f(r.max_abs_kappa, '.3f')} | {_yn(r.kappa_ok)} | {_f(r.cusps, 'd')} | {_f(r.min_clearance_m)} | "
+            f"{_f(r.max_abs_kappa, '.3f')} | {_yn(r.kappa_ok)} | {_f(r.cusps, 'd')} | "
+            f"{_f(r.min_clearance_m)}{'' if r.clearance_ok is not False else ' **(< footprint)**'} | "
             f"{'yes' if r.headings else 'ignored'} | {r.note} |"
         )
     return "\n".join(lines)
@@ -237,7 +240,8 @@ def render_section(
         f"consecutive samples) over the path resampled at ≤ 0.05 m (exact curve samples for OMPL's Dubins curves and "
         f"hexpath's arcs, vertices kept for polylines); κ ≤ 1/r_min with a relative tolerance of {KAPPA_TOLERANCE:.0%}; "
         "cusps = direction changes > 90° between consecutive segments; min clearance = exact distance to the raw "
-        "obstacle pixel squares (the footprint radius is the requirement). Max |κ|, cusps and clearance are the "
+        "obstacle pixel squares (the footprint radius is the requirement; marked when below it by more than the "
+        "pixel-centre checking slack res/√2). Max |κ|, cusps and clearance are the "
         "worst over successful repeats, length the median.",
         "- \"headings\": whether the peer honours the start and goal yaw (pyastar2d and hexpath's unconstrained "
         "model plan positions only).",
