@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .metrics import path_metrics
 from .peers import Problem, Run, default_peers
 from .report import (
@@ -83,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Row] = []
     prep: dict[str, float] = {}
     best_paths = {}
+    stage_times: list[dict[str, float]] = []
     t_start = time.perf_counter()
     for peer in active:
         peer.warm_up()
@@ -117,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
                         best_paths[(sc.name, peer.name)] = run.points
                 runs.append(run)
                 mets.append(m)
+                if run.found and "total" in run.extra.get("timing", {}):
+                    stage_times.append(run.extra["timing"])
             row = summarise(runs, mets, note=_note(runs[0]))
             rows.append(row)
             print(
@@ -126,6 +131,14 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
     elapsed = time.perf_counter() - t_start
+    findings = findings_of(rows, scenarios)
+    if stage_times:
+        shares = {k: float(np.median([t[k] / t["total"] for t in stage_times])) for k in stage_times[0] if k != "total"}
+        findings.append(
+            "hexpath plan's time by stage (median share over its successful runs): "
+            + ", ".join(f"{k} {v:.0%}" for k, v in shares.items())
+        )
+    findings.append(f"Whole run: {elapsed:.0f} s wall clock.")
     peer_names = [p.name for p in peers]  # every peer keeps its colour whether it ran or not
     img_dir = args.out.parent / "img"
     images = []
@@ -144,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         prep=prep,
         seeds=seeds,
         images=images,
-        findings=findings_of(rows, scenarios) + [f"Whole run: {elapsed:.0f} s wall clock."],
+        findings=findings,
     )
     write_section(args.out, section)
     print(summary_table(rows, scenarios))

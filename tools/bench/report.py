@@ -157,6 +157,25 @@ def summary_table(rows: list[Row], scenarios: list[Scenario]) -> str:
     return "\n".join(lines)
 
 
+def overall_table(rows: list[Row], n_scenarios: int) -> str:
+    """Per peer over all scenarios: scenarios solved (at least one repeat succeeded), of them with
+    κ within the limit, successful repeats, and the median of its per-scenario median times."""
+    peers = list(dict.fromkeys(r.peer for r in rows))
+    lines = [
+        "| peer | scenarios solved | drivable (κ ≤ 1/r_min) | successful repeats | median plan time |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for p in peers:
+        rs = [r for r in rows if r.peer == p]
+        solved = sum(r.successes > 0 for r in rs)
+        lines.append(
+            f"| {p} | {solved}/{n_scenarios} | {sum(feasible(r) for r in rs)}/{n_scenarios} | "
+            f"{sum(r.successes for r in rs)}/{sum(r.runs for r in rs)} | "
+            f"{_t(float(np.median([r.time_median_s for r in rs])))} |"
+        )
+    return "\n".join(lines)
+
+
 def machine_description() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -270,6 +289,8 @@ def render_section(
         "drivable, they are the no-curvature baselines.",
         "",
         summary_table(rows, scenarios),
+        "",
+        overall_table(rows, len(scenarios)),
         "",
     ]
     if findings:
