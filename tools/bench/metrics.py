@@ -1,8 +1,10 @@
 """Path metrics, one code path for every peer.
 
-Each peer hands over a dense point sequence of its path (exact curve samples where it has a curve:
-OMPL's Dubins interpolation, hexpath's arcs; vertices for polylines). :func:`path_metrics`
-subdivides every segment to at most ``max_spacing`` (default 0.05 m, vertices kept), then measures:
+Each peer hands over a point sequence of its path: exact curve samples at gaps below
+``max_spacing`` where it has a curve (OMPL's Dubins interpolation, hexpath's arcs via
+:func:`arc_points`), the vertices for polylines. :func:`path_metrics` subdivides every longer
+segment to at most ``max_spacing`` (default 0.05 m, vertices kept; exact for polylines, and a curve
+sampled too coarsely would show chord artefacts), then measures:
 
 - length: sum of segment lengths;
 - max |kappa|: discrete (Menger) curvature of every three consecutive samples, 4 * area / (a b c),
@@ -13,7 +15,7 @@ subdivides every segment to at most ``max_spacing`` (default 0.05 m, vertices ke
   segments (a reversal);
 - min clearance: exact Euclidean distance from each sample to the nearest obstacle pixel square
   (and to the map's outside), 0 inside an obstacle;
-- collision_free: every sample's pixel (nearest pixel at <= res / 2 spacing) is "centre allowed"
+- collision_free: the pixel containing every sample (resampled at <= res / 2) is "centre allowed"
   for the footprint (the re-check of every final path).
 """
 

@@ -416,7 +416,7 @@ def plot_paths(
         cv2.line(legend, (x, y - 5), (x + 30, y - 5), _colour(peers, peer), 3)
         cv2.putText(legend, peer, (x + 38, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
     path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), np.vstack([sheet, legend]))
+    cv2.imwrite(str(path), np.vstack([sheet, legend]), [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
 
 def plot_time_length(path: Path, rows: list[Row], peers: list[str], size: int = 640) -> None:
@@ -461,4 +461,4 @@ def plot_time_length(path: Path, rows: list[Row], peers: list[str], size: int = 
         cv2.circle(img, (size + 10, y - 4), 5, _colour(peers, peer), -1)
         cv2.putText(img, peer, (size + 22, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
     path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), img)
+    cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 9])
