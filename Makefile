@@ -17,5 +17,8 @@ demo: setup
 test: setup
 	$(VENV)/bin/python -m pytest
 
+bench: setup
+	$(VENV)/bin/python -m tools.bench
+
 clean:
 	rm -rf $(VENV) hexpath-out build dist *.egg-info

@@ -1,5 +1,5 @@
 #!/bin/sh
-# Set up .venv with hexpath and its dev + ray extras; install open3d's system libraries when root.
+# Set up .venv with hexpath and its dev, ray and bench extras; install open3d's system libraries when root.
 set -eu
 VENV=${VENV:-.venv}
 PYTHON=${PYTHON:-python3}
@@ -31,5 +31,5 @@ fi
 
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-"$VENV/bin/python" -m pip install -q -e ".[dev,ray]"
+"$VENV/bin/python" -m pip install -q -e ".[dev,ray,bench]"
 echo "setup: ready ($VENV)"
