@@ -19,7 +19,6 @@ from .grid import CellState
 #: Pixels; a contact within rounding error of a touch is a touch (so grid-aligned hexagons whose
 #: edges lie on raster lines do not pick up the neighbouring squares by rounding noise).
 EPS = 1e-9
-_LOW = (1 << 32) - 1  # summed-area table packs OCCUPIED counts low, UNKNOWN counts << 32
 
 F_OCC, F_UNK, F_OUT, F_IN = 1, 2, 4, 8  # scan flags: occupied / unknown / outside / inside seen
 
@@ -30,33 +29,41 @@ OUTSIDE = np.uint8(CellState.OUTSIDE)
 
 
 @njit(cache=True, parallel=True)
-def summed_area(states: np.ndarray) -> np.ndarray:
-    """Summed-area table (h+1, w+1) int64 of OCCUPIED (low 32 bits) and UNKNOWN (high) squares."""
+def summed_area(states: np.ndarray, sat: np.ndarray, shift: int) -> None:
+    """Fill ``sat`` (h+1, w+1), zeroed, with the summed-area table of OCCUPIED and UNKNOWN squares.
+
+    Both counts share one unsigned word: OCCUPIED in the low ``shift`` bits, UNKNOWN above, all
+    modulo 2**(2*shift) (the word size). Box sums are linear, so a box's packed count decodes
+    exactly whenever each of its counts is below 2**shift; the caller picks a word wide enough for
+    the largest box it queries (uint32 with shift 16 halves the memory traffic of uint64).
+    """
     h, w = states.shape
-    sat = np.zeros((h + 1, w + 1), dtype=np.int64)
+    unknown_one = np.int64(1) << shift
     for i in prange(h):
-        acc = 0
+        acc = np.int64(0)
         for j in range(w):
             s = states[i, j]
             if s == 1:
                 acc += 1
             elif s == 2:
-                acc += 1 << 32
+                acc += unknown_one
             sat[i + 1, j + 1] = acc
-    block = 256
+    block = 512
     for b in prange((w + block - 1) // block):
         j0 = 1 + b * block
         j1 = min(w + 1, j0 + block)
         for i in range(2, h + 1):
             for j in range(j0, j1):
                 sat[i, j] += sat[i - 1, j]
-    return sat
 
 
 @njit(cache=True, inline="always")
-def _box(sat, r0, r1, c0, c1):
-    """Packed counts of squares rows r0..r1, columns c0..c1 (inclusive, inside the raster)."""
-    return sat[r1 + 1, c1 + 1] - sat[r0, c1 + 1] - sat[r1 + 1, c0] + sat[r0, c0]
+def _box(sat, r0, r1, c0, c1, shift):
+    """(occupied, unknown) counts of squares rows r0..r1, columns c0..c1 (inclusive, in the raster)."""
+    v = (np.uint64(sat[r1 + 1, c1 + 1]) - np.uint64(sat[r0, c1 + 1])
+         - np.uint64(sat[r1 + 1, c0]) + np.uint64(sat[r0, c0]))
+    low = (np.uint64(1) << np.uint64(shift)) - np.uint64(1)
+    return v & low, (v >> np.uint64(shift)) & low
 
 
 @njit(cache=True)
@@ -91,7 +98,7 @@ def _band_x_max(y0, y1, offx, offy, nx, ny, rho, kx, ymin, ymax):
 
 
 @njit(cache=True)
-def _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, h, w, stop):
+def _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, shift, h, w, stop):
     """Flags F_* of the squares within distance < rho of the hexagon (overlap for rho = 0).
 
     Stops at the first band whose flags intersect ``stop``.
@@ -115,10 +122,10 @@ def _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, h, w, stop):
             b = min(c1, w - 1)
             if a <= b:
                 flags |= F_IN
-                v = _box(sat, j, j, a, b)
-                if v & _LOW:
+                n_occ, n_unk = _box(sat, j, j, a, b, shift)
+                if n_occ:
                     flags |= F_OCC
-                if v >> 32:
+                if n_unk:
                     flags |= F_UNK
         if flags & stop:
             break
@@ -126,7 +133,7 @@ def _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, h, w, stop):
 
 
 @njit(cache=True)
-def _box_flags(x0, x1, y0, y1, sat, h, w):
+def _box_flags(x0, x1, y0, y1, sat, shift, h, w):
     """Flags F_* of the squares meeting the closed box [x0, x1] x [y0, y1] (pixel units)."""
     c0 = int(math.floor(x0 + EPS))
     c1 = int(math.ceil(x1 - EPS)) - 1
@@ -139,40 +146,74 @@ def _box_flags(x0, x1, y0, y1, sat, h, w):
     ra, rb = max(r0, 0), min(r1, h - 1)
     if a <= b and ra <= rb:
         flags |= F_IN
-        v = _box(sat, ra, rb, a, b)
-        if v & _LOW:
+        n_occ, n_unk = _box(sat, ra, rb, a, b, shift)
+        if n_occ:
             flags |= F_OCC
-        if v >> 32:
+        if n_unk:
             flags |= F_UNK
     return flags
 
 
+@njit(cache=True)
+def _inside_flags(cx, cy, radius, sat, shift, h, w):
+    """Flags F_* of what lies wholly inside three boxes inscribed in the disc (cx, cy, radius).
+
+    A square wholly inside the closed disc overlaps (with positive area) every open convex set
+    whose closure holds the disc, so these squares certainly meet the (rounded) hexagon.
+    F_OUT / F_IN: a box covers some area outside / inside the raster.
+    """
+    flags = 0
+    for hx, hy in ((0.7071, 0.7071), (0.92, 0.38), (0.38, 0.92)):  # hx^2 + hy^2 < 1
+        x0, x1 = cx - hx * radius, cx + hx * radius
+        y0, y1 = cy - hy * radius, cy + hy * radius
+        if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+            flags |= F_OUT
+        if x0 < w and x1 > 0 and y0 < h and y1 > 0:
+            flags |= F_IN
+        c0, c1 = max(int(math.ceil(x0)), 0), min(int(math.floor(x1)), w) - 1
+        r0, r1 = max(int(math.ceil(y0)), 0), min(int(math.floor(y1)), h) - 1
+        if c0 <= c1 and r0 <= r1:
+            n_occ, n_unk = _box(sat, r0, r1, c0, c1, shift)
+            if n_occ:
+                flags |= F_OCC
+            if n_unk:
+                flags |= F_UNK
+    return flags
+
+
 @njit(cache=True, parallel=True)
-def classify_raster(base, e_q, e_r, offx, offy, nx, ny, apothem, rho, sat, h, w,
+def classify_raster(base, e_q, e_r, offx, offy, nx, ny, apothem, rho, sat, shift, h, w,
                     unknown_blocks, out):
     """Rasterise (and, for rho > 0, inflate) every cell of ``out`` (height, width) in place.
 
     ``base`` is cell (q0, r0)'s centre and ``e_q``, ``e_r`` the axial steps, all in pixels;
     ``offx``/``offy`` the corner offsets, ``nx``/``ny`` the outward normals of edge k (corner k to
-    k+1), ``apothem`` and ``rho`` in pixels.
+    k+1), ``apothem`` and ``rho`` in pixels; ``sat``/``shift`` from :func:`summed_area`.
+    Cheap box tests settle most cells; only cells near obstacles pay for the exact band scan.
     """
     height, width = out.shape
     kx = int(np.argmax(offx))
     bx = offx.max()
     by = offy.max()
-    inner = (apothem + rho) / math.sqrt(2.0)  # half side of a box inside the rounded hexagon
     block_stop = F_OCC | ((F_UNK | F_OUT) if unknown_blocks else 0)
     for row in prange(height):
         for col in range(width):
             cx = base[0] + col * e_q[0] + row * e_r[0]
             cy = base[1] + col * e_q[1] + row * e_r[1]
             # --- rasterise: positive-area overlap with the hexagon ---
-            f = _box_flags(cx - bx, cx + bx, cy - by, cy + by, sat, h, w)
+            f = _box_flags(cx - bx, cx + bx, cy - by, cy + by, sat, shift, h, w)
             if not f & F_IN:
                 out[row, col] = OUTSIDE
                 continue
             if f != F_IN:  # the bounding box sees something other than free squares
-                f = _scan(cx, cy, offx, offy, nx, ny, 0.0, kx, sat, h, w, F_OCC)
+                g = _inside_flags(cx, cy, apothem, sat, shift, h, w)
+                if g & F_OCC:
+                    out[row, col] = OCCUPIED
+                    continue
+                if not f & F_OCC and (g & F_UNK or (g & F_OUT and g & F_IN)):
+                    out[row, col] = UNKNOWN
+                    continue
+                f = _scan(cx, cy, offx, offy, nx, ny, 0.0, kx, sat, shift, h, w, F_OCC)
                 if not f & F_IN:
                     out[row, col] = OUTSIDE
                     continue
@@ -186,23 +227,13 @@ def classify_raster(base, e_q, e_r, offx, offy, nx, ny, apothem, rho, sat, h, w,
             if rho <= 0.0:
                 continue
             # --- inflate: any obstacle within distance < rho blocks the cell ---
-            f = _box_flags(cx - bx - rho, cx + bx + rho, cy - by - rho, cy + by + rho, sat, h, w)
+            f = _box_flags(cx - bx - rho, cx + bx + rho, cy - by - rho, cy + by + rho, sat, shift, h, w)
             if not f & block_stop:
                 continue
-            if unknown_blocks and (cx - inner < 0 or cx + inner > w or cy - inner < 0 or cy + inner > h):
+            if _inside_flags(cx, cy, apothem + rho, sat, shift, h, w) & block_stop:
                 out[row, col] = OCCUPIED
                 continue
-            # squares wholly inside the inscribed box lie in the rounded hexagon
-            c0 = int(math.ceil(cx - inner))
-            c1 = int(math.floor(cx + inner)) - 1
-            r0 = int(math.ceil(cy - inner))
-            r1 = int(math.floor(cy + inner)) - 1
-            if c0 <= c1 and r0 <= r1 and c0 >= 0 and r0 >= 0 and c1 < w and r1 < h:
-                v = _box(sat, r0, r1, c0, c1)
-                if (v & _LOW) or (unknown_blocks and (v >> 32)):
-                    out[row, col] = OCCUPIED
-                    continue
-            if _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, h, w, block_stop) & block_stop:
+            if _scan(cx, cy, offx, offy, nx, ny, rho, kx, sat, shift, h, w, block_stop) & block_stop:
                 out[row, col] = OCCUPIED
 
 

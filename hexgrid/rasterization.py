@@ -24,6 +24,10 @@ from .obstacles import Obstacles
 #: Refuse regions above this many cells before allocating (a 2e8-cell grid is 200 MB of states).
 MAX_REGION_CELLS = 200_000_000
 
+#: Largest count a 16-bit field of the packed summed-area table holds; boxes whose area may exceed
+#: it (large radius relative to the raster resolution) use 32-bit fields.
+PACK16_MAX_COUNT = (1 << 16) - 1
+
 Region = tuple[int, int, int, int]
 
 
@@ -97,14 +101,25 @@ def _raster_states(obs: Obstacles, layout: Layout, q0: int, r0: int, width: int,
     radius_px = layout.circumradius / res
     out = np.empty((height, width), dtype=np.uint8)
     h, w = raster.shape
+    sat, shift = _summed_area(raster.states, 2.0 * (radius_px + radius_m / res) + 3.0)
     _kernels.classify_raster(
         np.ascontiguousarray(base), np.ascontiguousarray(to_pixels[:, 0]),
         np.ascontiguousarray(to_pixels[:, 1]),
         radius_px * np.cos(corner_ang), radius_px * np.sin(corner_ang),
         np.cos(normal_ang), np.sin(normal_ang),
-        layout.r_c / res, radius_m / res, _kernels.summed_area(raster.states), h, w,
+        layout.r_c / res, radius_m / res, sat, shift, h, w,
         obs.unknown_is_obstacle, out)
     return out
+
+
+def _summed_area(states: np.ndarray, max_box_side: float) -> tuple[np.ndarray, int]:
+    """The packed summed-area table and its field width for boxes up to ``max_box_side`` squares."""
+    h, w = states.shape
+    fits16 = max_box_side * max_box_side < PACK16_MAX_COUNT
+    sat = np.zeros((h + 1, w + 1), dtype=np.uint32 if fits16 else np.uint64)
+    shift = 16 if fits16 else 32
+    _kernels.summed_area(states, sat, shift)
+    return sat, shift
 
 
 def _point_states(obs: Obstacles, layout: Layout, q0: int, r0: int, width: int, height: int,

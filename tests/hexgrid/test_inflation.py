@@ -131,3 +131,21 @@ def test_absurd_region_is_refused_before_allocating():
     assert exc.value.cells > 200_000_000
     with pytest.raises(InvalidRegion):
         inflate(obs, Layout(0.01), 0.1, region=(0, 0, 0, 5))
+
+
+@settings(max_examples=10, deadline=None)
+@given(raster_cases(), st.floats(0.0, 0.6), st.sampled_from(["occupied", "free"]))
+def test_wide_summed_area_fields_give_the_same_states(case, radius, unknown):
+    # large radii relative to the resolution switch the packed table to 32-bit fields; force it
+    import hexgrid.rasterization as rz
+
+    raster, layout = case
+    obs = Obstacles.from_raster(raster, unknown)
+    narrow = inflate(obs, layout, radius)
+    saved = rz.PACK16_MAX_COUNT
+    rz.PACK16_MAX_COUNT = 0
+    try:
+        wide = inflate(obs, layout, radius)
+    finally:
+        rz.PACK16_MAX_COUNT = saved
+    np.testing.assert_array_equal(wide.states, narrow.states)
