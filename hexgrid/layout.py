@@ -50,7 +50,7 @@ class Hex:
         return Hex(self.q + int(dq), self.r + int(dr))
 
     def distance(self, other: "Hex") -> int:
-        return int(hex_distance(np.array([self.q, self.r]), np.array([other.q, other.r])))
+        return int(hex_distance(np.array([self.q, self.r]), np.array([other.q, other.r]))[0])
 
     def as_array(self) -> np.ndarray:
         return np.array([self.q, self.r], dtype=np.int64)
