@@ -110,7 +110,7 @@ class Obstacles:
         if self.points is not None:
             if len(self.points) == 0:
                 return np.full(len(q), np.inf)
-            return self._point_tree.query(q, k=1)[0]
+            return self._point_tree.query(q, k=1, workers=-1)[0]
         return self._raster_distance(q)
 
     @cached_property
@@ -151,16 +151,21 @@ class Obstacles:
             return out * res
         k = min(_K_NEAREST, len(centres))
         pt = p[todo]
-        dc, idx = tree.query(pt, k=k)
+        dc, idx = tree.query(pt, k=k, workers=-1)
         dc, idx = dc.reshape(len(pt), k), idx.reshape(len(pt), k)
         best = np.minimum(_square_distance(pt[:, None, :], centres[idx]).min(axis=1), out[todo])
         # a square can beat `best` only if its centre is within best + half a diagonal
         unsure = np.nonzero((dc[:, -1] < best + _HALF_DIAGONAL) & (k < len(centres)))[0]
         if len(unsure):
-            balls = tree.query_ball_point(pt[unsure], best[unsure] + _HALF_DIAGONAL)
-            for i, cand in zip(unsure, balls):
-                if cand:
-                    best[i] = min(best[i], _square_distance(pt[i], centres[cand]).min())
+            balls = tree.query_ball_point(pt[unsure], best[unsure] + _HALF_DIAGONAL, workers=-1)
+            counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+            has = counts > 0
+            if has.any():
+                cand = np.concatenate([b for b in balls if b]).astype(np.int64)
+                owner = np.repeat(unsure[has], counts[has])
+                d = _square_distance(pt[owner], centres[cand])
+                starts = np.concatenate([[0], np.cumsum(counts[has])[:-1]])
+                best[unsure[has]] = np.minimum(best[unsure[has]], np.minimum.reduceat(d, starts))
         out[todo] = best
         return out * res
 

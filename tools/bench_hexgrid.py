@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
           f"1-min load average {load:.2f} on {os.cpu_count()} cores")
     print()
     print(f"| {'step':<44} | {'median s':>9} | {'x baseline':>10} |")
-    print(f"| {'-' * 44} | {'-' * 9}: | {'-' * 10}: |")
+    print(f"| {'-' * 44} | {'-' * 8}: | {'-' * 9}: |")
     for name, t in (("baseline: cv2.distanceTransform (L2 precise)", t_edt),
                     ("hexgrid.rasterize", t_ras),
                     ("hexgrid.inflate (rasterise + inflate)", t_inf)):

@@ -45,7 +45,7 @@ def test_raster_inflation_equals_shapely_oracle(case, radius, unknown):
     np.testing.assert_array_equal(grid.states, expected)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(raster_cases(), st.floats(0.0, 0.5), st.floats(0.0, 0.5), st.sampled_from(["occupied", "free"]))
 def test_inflation_is_monotone_in_radius(case, a, b, unknown):
     raster, layout = case

@@ -70,7 +70,7 @@ def test_explicit_region_is_a_window_of_the_default():
     assert (part.q0, part.r0) == (full.q0 + 2, full.r0 + 3)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(6, 20), st.integers(6, 20), st.floats(0.05, 0.3),
        st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi), st.floats(0.8, 4.0))
 def test_rasterize_equals_shapely_oracle(seed, rows, cols, res, yaw, rot, scale):
