@@ -21,11 +21,11 @@ from hexgrid import CellState, Layout, Obstacles, OccupancyRaster, inflate, rast
 
 
 def synthetic_raster(size: int, resolution_m: float, seed: int = 0) -> OccupancyRaster:
-    """A building-like map: rooms with 0.1 m walls and doors, furniture clutter, unknown margins."""
+    """A building-like map: rooms with 0.15 m walls and doors, furniture clutter, unknown margins."""
     rng = np.random.default_rng(seed)
     img = np.zeros((size, size), np.uint8)
     px = 1.0 / resolution_m
-    wall = max(1, round(0.1 * px))
+    wall = max(1, round(0.15 * px))
     # rooms: irregular grid lines every 4-9 m, each wall segment with a 1 m door gap
     for axis in (0, 1):
         pos = 0.0
@@ -44,7 +44,7 @@ def synthetic_raster(size: int, resolution_m: float, seed: int = 0) -> Occupancy
                         cv2.rectangle(img, pt1, pt2, 1, -1)
                 start = end
     # clutter: tables, shelves and pillars
-    for _ in range(int(size * size * 4e-5)):
+    for _ in range(int(size * size * 7e-5)):
         x, y = rng.integers(0, size, 2)
         if rng.random() < 0.5:
             w, h = rng.integers(int(0.2 * px), int(1.2 * px), 2)
@@ -62,14 +62,16 @@ def synthetic_raster(size: int, resolution_m: float, seed: int = 0) -> Occupancy
     return OccupancyRaster(img, resolution_m, (-size * resolution_m / 2, -size * resolution_m / 2, 0.0))
 
 
-def _median_time(fn, runs: int) -> tuple[float, object]:
+def _median_time(fn, runs: int) -> tuple[float, float, object]:
+    """Median wall time and median process CPU time (all threads) over ``runs`` calls, and the result."""
     out = fn()  # warm-up: numba compilation or cache load
-    times = []
+    wall, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu), out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,23 +90,24 @@ def main(argv: list[str] | None = None) -> int:
     occ, unk = np.mean(s == CellState.OCCUPIED), np.mean(s == CellState.UNKNOWN)
 
     free_u8 = (s == CellState.FREE).astype(np.uint8)
-    t_edt, _ = _median_time(lambda: cv2.distanceTransform(free_u8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), args.runs)
-    t_ras, grid0 = _median_time(lambda: rasterize(obs, layout), args.runs)
-    t_inf, grid = _median_time(lambda: inflate(obs, layout, args.radius), args.runs)
+    rows = [("baseline: cv2.distanceTransform (L2 precise)",
+             _median_time(lambda: cv2.distanceTransform(free_u8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), args.runs)),
+            ("hexgrid.rasterize", _median_time(lambda: rasterize(obs, layout), args.runs)),
+            ("hexgrid.inflate (rasterise + inflate)", _median_time(lambda: inflate(obs, layout, args.radius), args.runs))]
+    grid0, grid = rows[1][1][2], rows[2][1][2]
 
     load = os.getloadavg()[0]
     print(f"raster {args.size}x{args.size} @ {args.resolution} m: {occ:.1%} occupied, {unk:.1%} unknown; "
           f"hex r_c {args.r_c} m, radius {args.radius} m; grid {grid.width}x{grid.height} = {grid.states.size} cells "
           f"({np.mean(grid0.states == 0):.1%} free rasterised, {np.mean(grid.states == 0):.1%} free inflated)")
-    print(f"median of {args.runs} runs after a warm-up; numba threads {os.environ.get('NUMBA_NUM_THREADS', os.cpu_count())}; "
-          f"1-min load average {load:.2f} on {os.cpu_count()} cores")
+    print(f"median of {args.runs} runs after a warm-up; 1-min load average {load:.2f} on {os.cpu_count()} cores "
+          "(cpu = process CPU time summed over threads)")
     print()
-    print(f"| {'step':<44} | {'median s':>9} | {'x baseline':>10} |")
-    print(f"| {'-' * 44} | {'-' * 8}: | {'-' * 9}: |")
-    for name, t in (("baseline: cv2.distanceTransform (L2 precise)", t_edt),
-                    ("hexgrid.rasterize", t_ras),
-                    ("hexgrid.inflate (rasterise + inflate)", t_inf)):
-        print(f"| {name:<44} | {t:9.3f} | {t / t_edt:10.2f} |")
+    base_wall, base_cpu = rows[0][1][:2]
+    print(f"| {'step':<44} | {'wall s':>7} | {'cpu s':>7} | {'wall / baseline':>15} | {'cpu / baseline':>14} |")
+    print(f"| {'-' * 44} | {'-' * 6}: | {'-' * 6}: | {'-' * 14}: | {'-' * 13}: |")
+    for name, (wall, cpu, _) in rows:
+        print(f"| {name:<44} | {wall:7.3f} | {cpu:7.3f} | {wall / base_wall:15.2f} | {cpu / base_cpu:14.2f} |")
     return 0
 
 
