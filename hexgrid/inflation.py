@@ -5,7 +5,8 @@ Obstacles are the points, or the OCCUPIED raster squares (closed squares) and, w
 ``unknown="occupied"``, the UNKNOWN squares and the area outside the raster. The test is exact:
 the distance between the hexagon and each square, via the rounded hexagon (hexagon dilated by the
 radius) meeting the squares row band by row band (see ``_kernels``), or the exact point-to-hexagon
-distance for points.
+distance for points. Distances within rounding (1e-9 raster squares) of the radius count as
+equal to it, so a hexagon exactly at the radius from an obstacle stays free.
 """
 
 from __future__ import annotations
