@@ -107,3 +107,13 @@ def test_bad_input_raises():
     assert exc.value.cells == 400_000_000
     with pytest.raises(InvalidObstacles, match="not finite"):
         Obstacles.from_points(np.array([[0.0, np.nan]]))
+
+
+def test_empty_point_set_gives_free_cells_inside_the_bounds():
+    obs = Obstacles.from_points(np.zeros((0, 2)), bounds=(0.0, 0.0, 2.0, 1.0))
+    layout = Layout(0.25)
+    g = rasterize(obs, layout)
+    centres = layout.cell_to_world(g.cells())
+    inside = (centres[:, 0] >= 0) & (centres[:, 0] <= 2) & (centres[:, 1] >= 0) & (centres[:, 1] <= 1)
+    np.testing.assert_array_equal(g.states.ravel(), np.where(inside, FREE, OUT))
+    np.testing.assert_array_equal(inflate(obs, layout, 0.7).states, g.states)
