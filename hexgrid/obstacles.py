@@ -114,6 +114,10 @@ class Obstacles:
         return self._raster_distance(q)
 
     @cached_property
+    def _mask(self) -> np.ndarray:
+        return self.obstacle_mask()
+
+    @cached_property
     def _point_tree(self) -> cKDTree:
         return cKDTree(self.points)
 
@@ -124,7 +128,7 @@ class Obstacles:
         The nearest obstacle point of a query outside every obstacle lies on the obstacle set's
         boundary, which is covered by squares with a non-obstacle 4-neighbour, so the others can go.
         """
-        mask = self.obstacle_mask()
+        mask = self._mask
         pad = np.pad(mask, 1, constant_values=self.unknown_is_obstacle)
         interior = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
         rows, cols = np.nonzero(mask & ~interior)
@@ -144,7 +148,7 @@ class Obstacles:
             out = np.where(inside, d_out, 0.0)
         col = np.clip(np.floor(p[:, 0]).astype(np.int64), 0, w - 1)
         row = np.clip(np.floor(p[:, 1]).astype(np.int64), 0, h - 1)
-        out[inside & self.obstacle_mask()[row, col]] = 0.0
+        out[inside & self._mask[row, col]] = 0.0
         tree, centres = self._boundary_squares
         todo = np.nonzero(out > 0)[0]
         if tree is None or len(todo) == 0:
