@@ -4,7 +4,9 @@
 
 Prints a table of median times over the runs (after one warm-up run that JIT-compiles or loads
 the numba cache) and the ratio against a same-process baseline: OpenCV's exact Euclidean distance
-transform of the same raster (the classic first step of square-grid inflation).
+transform of the same raster (the classic first step of square-grid inflation). Also times the
+exact clearance query ``Obstacles.distance`` at free cell centres, cold (KD-tree build included)
+and warm.
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", type=float, default=0.05, help="raster square side (m)")
     ap.add_argument("--r-c", type=float, default=0.15, help="hex apothem (m)")
     ap.add_argument("--radius", type=float, default=0.5, help="inflation radius (m)")
+    ap.add_argument("--queries", type=int, default=100_000, help="clearance queries (free cell centres)")
     args = ap.parse_args(argv)
 
     raster = synthetic_raster(args.size, args.resolution)
@@ -95,6 +98,13 @@ def main(argv: list[str] | None = None) -> int:
             ("hexgrid.rasterize", _median_time(lambda: rasterize(obs, layout), args.runs)),
             ("hexgrid.inflate (rasterise + inflate)", _median_time(lambda: inflate(obs, layout, args.radius), args.runs))]
     grid0, grid = rows[1][1][2], rows[2][1][2]
+    # clearance queries as the smoother's certificate makes them: points in free space
+    free_cells = grid.cells(CellState.FREE)
+    pick = np.random.default_rng(1).choice(len(free_cells), size=min(args.queries, len(free_cells)), replace=False)
+    queries = layout.cell_to_world(free_cells[pick])
+    rows.append((f"Obstacles.distance, {len(queries)} queries, cold",
+                 _median_time(lambda: Obstacles.from_raster(raster).distance(queries), args.runs)))
+    rows.append((f"Obstacles.distance, {len(queries)} queries, warm", _median_time(lambda: obs.distance(queries), args.runs)))
 
     load = os.getloadavg()[0]
     print(f"raster {args.size}x{args.size} @ {args.resolution} m: {occ:.1%} occupied, {unk:.1%} unknown; "
