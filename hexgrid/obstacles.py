@@ -110,8 +110,12 @@ class Obstacles:
         if self.points is not None:
             if len(self.points) == 0:
                 return np.full(len(q), np.inf)
-            return self._point_tree.query(q, k=1)[0]
+            return self._point_tree.query(q, k=1, workers=-1)[0]
         return self._raster_distance(q)
+
+    @cached_property
+    def _mask(self) -> np.ndarray:
+        return self.obstacle_mask()
 
     @cached_property
     def _point_tree(self) -> cKDTree:
@@ -124,7 +128,7 @@ class Obstacles:
         The nearest obstacle point of a query outside every obstacle lies on the obstacle set's
         boundary, which is covered by squares with a non-obstacle 4-neighbour, so the others can go.
         """
-        mask = self.obstacle_mask()
+        mask = self._mask
         pad = np.pad(mask, 1, constant_values=self.unknown_is_obstacle)
         interior = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
         rows, cols = np.nonzero(mask & ~interior)
@@ -144,23 +148,28 @@ class Obstacles:
             out = np.where(inside, d_out, 0.0)
         col = np.clip(np.floor(p[:, 0]).astype(np.int64), 0, w - 1)
         row = np.clip(np.floor(p[:, 1]).astype(np.int64), 0, h - 1)
-        out[inside & self.obstacle_mask()[row, col]] = 0.0
+        out[inside & self._mask[row, col]] = 0.0
         tree, centres = self._boundary_squares
         todo = np.nonzero(out > 0)[0]
         if tree is None or len(todo) == 0:
             return out * res
         k = min(_K_NEAREST, len(centres))
         pt = p[todo]
-        dc, idx = tree.query(pt, k=k)
+        dc, idx = tree.query(pt, k=k, workers=-1)
         dc, idx = dc.reshape(len(pt), k), idx.reshape(len(pt), k)
         best = np.minimum(_square_distance(pt[:, None, :], centres[idx]).min(axis=1), out[todo])
         # a square can beat `best` only if its centre is within best + half a diagonal
         unsure = np.nonzero((dc[:, -1] < best + _HALF_DIAGONAL) & (k < len(centres)))[0]
         if len(unsure):
-            balls = tree.query_ball_point(pt[unsure], best[unsure] + _HALF_DIAGONAL)
-            for i, cand in zip(unsure, balls):
-                if cand:
-                    best[i] = min(best[i], _square_distance(pt[i], centres[cand]).min())
+            balls = tree.query_ball_point(pt[unsure], best[unsure] + _HALF_DIAGONAL, workers=-1)
+            counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+            has = counts > 0
+            if has.any():
+                cand = np.concatenate([b for b in balls if b]).astype(np.int64)
+                owner = np.repeat(unsure[has], counts[has])
+                d = _square_distance(pt[owner], centres[cand])
+                starts = np.concatenate([[0], np.cumsum(counts[has])[:-1]])
+                best[unsure[has]] = np.minimum(best[unsure[has]], np.minimum.reduceat(d, starts))
         out[todo] = best
         return out * res
 
