@@ -22,7 +22,7 @@ from .raster import OccupancyRaster
 
 UNKNOWN_POLICIES = ("occupied", "free")
 _HALF_DIAGONAL = math.sqrt(0.5)  # centre-to-corner distance of a unit square
-_K_NEAREST = 8  # square centres examined per query before falling back to a ball query
+_K_STEPS = (8, 64, 512)  # square centres examined per round before falling back to a ball query
 
 
 @dataclass(frozen=True, eq=False)  # arrays: identity equality
@@ -153,20 +153,30 @@ class Obstacles:
         todo = np.nonzero(out > 0)[0]
         if tree is None or len(todo) == 0:
             return out * res
-        k = min(_K_NEAREST, len(centres))
-        pt = p[todo]
-        dc, idx = tree.query(pt, k=k, workers=-1)
-        dc, idx = dc.reshape(len(pt), k), idx.reshape(len(pt), k)
-        best = np.minimum(_square_distance(pt[:, None, :], centres[idx]).min(axis=1), out[todo])
-        # a square can beat `best` only if its centre is within best + half a diagonal
-        unsure = np.nonzero((dc[:, -1] < best + _HALF_DIAGONAL) & (k < len(centres)))[0]
-        if len(unsure):
-            balls = tree.query_ball_point(pt[unsure], best[unsure] + _HALF_DIAGONAL, workers=-1)
+        best = out[todo].copy()
+        unsure = np.arange(len(todo))
+        # Along long walls many centres tie with the nearest, so widen k geometrically for the
+        # queries that are still undecided instead of paying a Python-level ball query for each.
+        for k in _K_STEPS:
+            k = min(k, len(centres))
+            pt = p[todo[unsure]]
+            dc, idx = tree.query(pt, k=k, workers=-1)
+            dc, idx = dc.reshape(len(pt), k), idx.reshape(len(pt), k)
+            best[unsure] = np.minimum(_square_distance(pt[:, None, :], centres[idx]).min(axis=1), best[unsure])
+            if k == len(centres):
+                break
+            # a square can beat `best` only if its centre is within best + half a diagonal
+            unsure = unsure[dc[:, -1] < best[unsure] + _HALF_DIAGONAL]
+            if len(unsure) == 0:
+                break
+        else:
+            pt = p[todo[unsure]]
+            balls = tree.query_ball_point(pt, best[unsure] + _HALF_DIAGONAL, workers=-1)
             counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
             has = counts > 0
             if has.any():
                 cand = np.concatenate([b for b in balls if b]).astype(np.int64)
-                owner = np.repeat(unsure[has], counts[has])
+                owner = np.repeat(np.nonzero(has)[0], counts[has])
                 d = _square_distance(pt[owner], centres[cand])
                 starts = np.concatenate([[0], np.cumsum(counts[has])[:-1]])
                 best[unsure[has]] = np.minimum(best[unsure[has]], np.minimum.reduceat(d, starts))
