@@ -83,6 +83,8 @@ REVERSAL_PAIRS: tuple[tuple[int, int], ...] = ((2, 8), (3, 4))
 
 #: Names of the built-in Table II columns.
 COST_TABLE_NAMES: tuple[str, ...] = ("ribbon", "adapted_ribbon", "curvature_penalty")
+#: The cost table computed by our own smoother (planner.primitive_costs).
+COMPUTED_TABLE_NAME = "computed"
 
 _ID_OF_CANONICAL = {p.turns: p.id for p in PRIMITIVES}
 
@@ -104,16 +106,23 @@ def primitive_id(turns: Sequence[int]) -> int:
 def cost_table(spec: str | Mapping[int, float]) -> np.ndarray:
     """Curvature cost per primitive ID as a float64 array of shape (10,) indexed by ID.
 
-    ``spec`` is a Table II column name (``ribbon``, ``adapted_ribbon``, ``curvature_penalty``) or
+    ``spec`` is a Table II column name (``ribbon``, ``adapted_ribbon``, ``curvature_penalty``),
+    ``computed`` (our smoother's medians, planner.primitive_costs) or
     a user mapping ``{1: c1, ..., 9: c9}`` (keys may be ints or digit strings, as TOML gives them).
     Entry 0 is NaN (no primitive has ID 0). Raises InvalidCostTable naming the problem: unknown
     name, missing or extra IDs, non-numeric, non-finite or negative costs.
     """
     table = np.full(10, np.nan)
+    if isinstance(spec, str) and spec == COMPUTED_TABLE_NAME:
+        # costs measured with our own ribbon smoother (planner.primitive_costs); imported lazily
+        # because the smoother depends on this module
+        from .primitive_costs import computed_cost_table
+
+        spec = computed_cost_table()
     if isinstance(spec, str):
         if spec not in COST_TABLE_NAMES:
             raise InvalidCostTable(
-                f"unknown cost table {spec!r}; choose one of {', '.join(COST_TABLE_NAMES)} "
+                f"unknown cost table {spec!r}; choose one of {', '.join(COST_TABLE_NAMES)}, {COMPUTED_TABLE_NAME} "
                 "or give a mapping of the 9 primitive IDs to costs",
                 key=spec,
             )
