@@ -21,7 +21,7 @@ import numpy as np
 from hexgrid import Layout, as_cells
 
 from . import smoothing_kernel as _k
-from .ribbon import MAX_CHAIN_SEGMENTS, Corridor, build_corridor
+from .ribbon import MAX_CHAIN_SEGMENTS, Corridor, RibbonError, build_corridor
 from .results import SmoothPath
 
 #: Default tolerance (rad) on the final heading when a goal yaw is requested.
@@ -201,17 +201,27 @@ def smooth(
     if not (math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"sample_spacing must be positive, got {sample_spacing!r}")
     delta = DEFAULT_MARGIN_FRACTION * layout.r_c if margin is None else float(margin)
-    corridor = build_corridor(layout, c, delta)
+    if len(c) == 0:
+        raise RibbonError("a grid path needs at least one cell")
+    # Work in the frame of the first cell in units of r_c (centre at 0, unrotated layout with
+    # r_c = 1), so that the result does not depend on the layout's origin, rotation or scale, or
+    # on where the path lies in the grid.
     centre0 = layout.cell_to_world(c[:1])[0]
+    rot = layout.rotation
+    unit = layout.r_c
+    cr, sr = math.cos(rot), math.sin(rot)
+    local = Layout(1.0)
+    corridor = build_corridor(local, c - c[0], delta / unit)
     if start_pose is None:
-        th0 = float(layout.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else layout.rotation
-        p0 = centre0
+        th0 = float(local.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else 0.0
+        p0 = np.zeros(2)
     else:
-        p0 = np.array([float(start_pose[0]), float(start_pose[1])])
-        th0 = float(start_pose[2])
-        if not np.all(np.isfinite(p0)) or not math.isfinite(th0):
+        pw = np.array([float(start_pose[0]), float(start_pose[1])]) - centre0
+        if not np.all(np.isfinite(pw)) or not math.isfinite(float(start_pose[2])):
             raise ValueError("start_pose must be finite")
-    kmax = 1.0 / r_min
+        p0 = np.array([cr * pw[0] + sr * pw[1], -sr * pw[0] + cr * pw[1]]) / unit
+        th0 = float(start_pose[2]) - rot
+    kmax = unit / r_min
 
     n_run = 0
     if len(c) == 1:
@@ -226,16 +236,16 @@ def smooth(
             return _failure(chains, 0, 0)
         lsegs, nl, rsegs, nr = _kernel_chains(corridor, *chains)
         portals = corridor.portals[:, ::-1, :].reshape(-1, 4)  # (right x, y, left x, y)
-        normals = np.asarray(layout.direction_angle(corridor.directions), dtype=float)
-        gy = 0.0 if goal_yaw is None else float(goal_yaw)
+        normals = np.asarray(local.direction_angle(corridor.directions), dtype=float)
+        gy = 0.0 if goal_yaw is None else float(goal_yaw) - rot
         status, fail, body, cost, end = _k.OK, -1, None, 0.0, None
         for settings in passes:
             n_run += 1
             status, fail, body, cost, end = _k.ribbon_dp(
                 lsegs, nl, rsegs, nr, portals, normals, float(p0[0]), float(p0[1]), th0, kmax,
                 settings.n_samples, settings.n_pos, settings.n_head, gy, float(goal_yaw_tolerance),
-                goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * layout.r_c,
-            )
+                goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * local.r_c,
+            )  # fmt: skip
             if status == _k.OK:
                 break
         if status == _k.DEAD_END:
@@ -251,13 +261,20 @@ def smooth(
             )
 
     # straight extension into the goal cell: towards the centre's foot point, well inside
-    p_end = end[:2]
     u = np.array([math.cos(end[2]), math.sin(end[2])])
-    goal_poly = corridor.polygons[-1]
-    t_exit = _k._ray_exit(goal_poly, p_end[0], p_end[1], u[0], u[1])
-    foot = float((layout.cell_to_world(c[-1:])[0] - p_end) @ u)
+    t_exit = _k._ray_exit(corridor.polygons[-1], end[0], end[1], u[0], u[1])
+    foot = float((local.cell_to_world(c[-1:] - c[0])[0] - end[:2]) @ u)
     ext = float(np.clip(foot, 0.25 * t_exit, 0.75 * t_exit))
-    arcs = np.concatenate([body, [[p_end[0], p_end[1], end[2], 0.0, ext]]], axis=0)
+    arcs = np.concatenate([body, [[end[0], end[1], end[2], 0.0, ext]]], axis=0)
+    # back to the world frame
+    x, y = arcs[:, 0] * unit, arcs[:, 1] * unit
+    arcs[:, 0] = centre0[0] + cr * x - sr * y
+    arcs[:, 1] = centre0[1] + sr * x + cr * y
+    arcs[:, 2] += rot
+    arcs[:, 3] /= unit
+    arcs[:, 4] *= unit
+    cost /= unit
+    ext *= unit
 
     s, x, y, yaw, kappa = sample_arcs(arcs, spacing)
     path = SmoothPath(arcs=arcs, s=s, x=x, y=y, yaw=yaw, kappa=kappa)

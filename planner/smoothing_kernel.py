@@ -25,6 +25,9 @@ OK = 0
 DEAD_END = 1  # no state reached the portal given by the failure index
 NO_GOAL_STATE = 2  # the last portal was reached, but no state satisfies the goal heading
 
+#: Crossings closer than this fraction of the portal to its ends are discarded.
+PORTAL_END_GUARD = 1e-5
+
 
 @njit(cache=True, inline="always")
 def _wrap(a):
@@ -279,9 +282,10 @@ def ribbon_dp(
                 qy = py + uy * S + ux * Cc
                 # position along the portal: 0 at the right end, 1 at the left end
                 u = ((qx - rx) * vx + (qy - ry) * vy) / plen2
-                if u < -1e-9 or u > 1.0 + 1e-9:
+                # crossings at a portal's very ends would start the next arc on a corner of the
+                # next cell, where the funnel test is ill-conditioned: keep them strictly inside
+                if u < PORTAL_END_GUARD or u > 1.0 - PORTAL_END_GUARD:
                     continue
-                u = min(max(u, 0.0), 1.0)
                 th2 = th + k * s
                 rel = _wrap(th2 - normals[j])
                 if abs(rel) >= 0.5 * math.pi:
