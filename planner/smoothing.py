@@ -37,18 +37,21 @@ MIN_EXTENSION_FRACTION = 0.2
 
 @dataclass(frozen=True)
 class DPSettings:
-    """Discretisation of one RibbonDP pass: curvatures per state, position x heading bins."""
+    """Discretisation of one RibbonDP pass: curvatures sampled per state, position x heading
+    bins that keep their cheapest state, and position x ``n_central`` heading groups that keep
+    their most central state (so that pruning is never by cost alone)."""
 
     n_samples: int
     n_pos: int
     n_head: int
+    n_central: int
 
 
 #: Passes tried in order until one succeeds: fast first, then finer.
 DEFAULT_PASSES = (
-    DPSettings(n_samples=5, n_pos=6, n_head=32),
-    DPSettings(n_samples=9, n_pos=12, n_head=72),
-    DPSettings(n_samples=13, n_pos=16, n_head=120),
+    DPSettings(n_samples=5, n_pos=4, n_head=24, n_central=4),
+    DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8),
+    DPSettings(n_samples=11, n_pos=12, n_head=72, n_central=72),
 )
 
 
@@ -243,7 +246,7 @@ def smooth(
             n_run += 1
             status, fail, body, cost, end = _k.ribbon_dp(
                 lsegs, nl, rsegs, nr, portals, normals, float(p0[0]), float(p0[1]), th0, kmax,
-                settings.n_samples, settings.n_pos, settings.n_head, gy, float(goal_yaw_tolerance),
+                settings.n_samples, settings.n_pos, settings.n_head, settings.n_central, gy, float(goal_yaw_tolerance),
                 goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * local.r_c,
             )  # fmt: skip
             if status == _k.OK:

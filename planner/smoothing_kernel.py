@@ -92,20 +92,30 @@ def _arc_sc(k, s):
     return math.sin(k * s) / k, 2.0 * sh * sh / k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross_line(px, py, ux, uy, k, rx, ry, mx, my, s_max):
     """Arc length s > 0 at which the arc from (p, u) with curvature k first crosses the line
-    {X : (X - r) . m = 0} going forward (m points out of the cell); -1 when it does not within s_max."""
+    {X : (X - r) . m = 0} going forward (m points out of the cell); -1 when it does not within s_max.
+
+    Closed form sin(k s - gam) = w for curvatures that are not tiny; for nearly straight arcs the
+    straight-line solution polished by Newton steps (the closed form loses accuracy as 1/k).
+    """
     nx = -uy
     ny = ux
     g0 = (px - rx) * mx + (py - ry) * my  # < 0 inside
     a = ux * mx + uy * my
     b = nx * mx + ny * my
-    # initial guess
-    s = -1.0
-    if abs(k) < 1e-9:
-        if a > 1e-15:
-            s = -g0 / a
+    if abs(k) < 1e-6:
+        if a <= 1e-15:
+            return -1.0
+        s = -g0 / a
+        for _ in range(2):
+            S, C = _arc_sc(k, s)
+            g = g0 + a * S + b * C
+            dg = a * math.cos(k * s) + b * math.sin(k * s)
+            if abs(dg) < 1e-14:
+                break
+            s -= g / dg
     else:
         # a sin(x) + b (1 - cos x) = -g0 k with x = k s  ->  sin(x - gam) = -g0 k - b
         gam = math.atan2(b, a)
@@ -113,29 +123,15 @@ def _cross_line(px, py, ux, uy, k, rx, ry, mx, my, s_max):
         if abs(w) > 1.0:
             return -1.0
         base = math.asin(w)
-        best = math.inf
+        s = math.inf
+        two_pi = 2.0 * math.pi
         for x0 in (gam + base, gam + math.pi - base):
             # smallest positive turn in the direction of k
-            if k > 0.0:
-                x = x0 % (2.0 * math.pi)
-            else:
-                x = -((-x0) % (2.0 * math.pi))
+            x = x0 % two_pi if k > 0.0 else -((-x0) % two_pi)
             sc = x / k
-            if sc > 1e-12 and sc < best:
-                best = sc
-        if best < math.inf:
-            s = best
-    if s <= 0.0 or s > s_max:
-        return -1.0
-    # polish with Newton on g(s) = g0 + a S(s) + b C(s)
-    for _ in range(3):
-        S, C = _arc_sc(k, s)
-        g = g0 + a * S + b * C
-        dg = a * math.cos(k * s) + b * math.sin(k * s)
-        if abs(dg) < 1e-14:
-            break
-        s -= g / dg
-    if s <= 0.0 or s > s_max:
+            if 1e-12 < sc < s:
+                s = sc
+    if not (0.0 < s <= s_max):
         return -1.0
     return s
 
@@ -175,6 +171,7 @@ def ribbon_dp(
     n_samples,
     n_pos,
     n_head,
+    n_central,
     goal_yaw,
     goal_tol,
     use_goal_yaw,
@@ -186,13 +183,15 @@ def ribbon_dp(
     lsegs, rsegs (C, S, 4) chain segments (ax, ay, bx, by); nl, nr (C,) counts; portals (C, 4)
     exit portal (right x, y, left x, y); normals (C,) yaw of each portal's outward normal;
     start pose (p0x, p0y, th0); kmax = 1/r_min; n_samples curvatures per state; n_pos x n_head
-    bins per portal; a final state must have its heading within goal_tol of goal_yaw (when
+    bins per portal keep their cheapest state, and n_pos x n_central coarser bins (0: none) their
+    most central one (closest to the portal's middle); a final state must have its heading within goal_tol of goal_yaw (when
     use_goal_yaw) and room for a straight of min_extension inside goal_poly (M, 2), the
     counter-clockwise goal cell. Returns (status, fail_index, arcs (C, 5) x0, y0, yaw0, kappa, length,
     cost, end pose (3,) on the last portal).
     """
     C = lsegs.shape[0]
-    cap = n_pos * n_head * 2
+    n_fine = n_pos * n_head
+    cap = n_fine + n_pos * n_central
     total = C * cap
     sx = np.empty(total)
     sy = np.empty(total)
@@ -202,6 +201,7 @@ def ribbon_dp(
     slen = np.empty(total)
     scent = np.empty(total)
     spar = np.empty(total, np.int64)
+    sfine = np.empty(total, np.int64)
     sid = np.full(total, -1, np.int64)
     arcs = np.zeros((C, 5))
     end = np.zeros(3)
@@ -238,8 +238,8 @@ def ribbon_dp(
                 g = base_in + si
                 if sid[g] < 0:
                     continue
-                if si % 2 == 1 and sid[g] == sid[g - 1]:
-                    continue  # the bin's cheapest is also its most central
+                if si >= n_fine and sid[g] == sid[base_in + sfine[g]]:
+                    continue  # this most central state is also the cheapest of its bin
                 px = sx[g]
                 py = sy[g]
                 th = sth[g]
@@ -293,17 +293,19 @@ def ribbon_dp(
                 c2 = cost + k * k * s
                 pb = min(int(u * n_pos), n_pos - 1)
                 hb = min(int((rel + 0.5 * math.pi) / math.pi * n_head), n_head - 1)
-                slot = base_out + (pb * n_head + hb) * 2
+                fine = pb * n_head + hb
                 cent = abs(u - 0.5)
                 this_id = cand
                 cand += 1
-                for t in range(2):
-                    gs = slot + t
+                for t in range(2 if n_central > 0 else 1):
                     if t == 0:
+                        gs = base_out + fine
                         better = sid[gs] < 0 or c2 < scost[gs]
                     else:
+                        gs = base_out + n_fine + pb * n_central + (hb * n_central) // n_head
                         better = sid[gs] < 0 or cent < scent[gs]
                     if better:
+                        sfine[gs] = fine
                         sx[gs] = qx
                         sy[gs] = qy
                         sth[gs] = th2
