@@ -19,24 +19,38 @@ from .results import (
     Status,
     TraceState,
 )
+from .certificate import certify
+from .planning import plan
+from .primitive_costs import compute_primitive_costs, format_comparison_table
+from .ribbon import Corridor, RibbonError, build_corridor
 from .search import search
+from .smoothing import SmoothResult, smooth
 
 __all__ = [
-    "PRIMITIVES",
     "Certificate",
+    "Corridor",
     "Endpoint",
     "GridPath",
     "MotionModel",
+    "PRIMITIVES",
     "PlanResult",
     "Pose",
+    "RibbonError",
     "SearchResult",
     "SearchTrace",
     "SmoothPath",
+    "SmoothResult",
     "Status",
     "TraceState",
+    "build_corridor",
     "c3_model",
+    "certify",
+    "compute_primitive_costs",
     "cost_table",
+    "format_comparison_table",
     "format_primitive_table",
+    "plan",
     "search",
+    "smooth",
     "unconstrained_model",
 ]
