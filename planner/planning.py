@@ -20,7 +20,7 @@ import numpy as np
 from hexgrid import Hex, HexGrid
 
 from .certificate import ObstacleDistance, certify
-from .motion_model import MotionModel, c3_model
+from .motion_model import MotionModel, c3_model, unconstrained_model
 from .results import Endpoint, PlanResult, Pose, Status
 from .search import search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
@@ -112,7 +112,10 @@ def plan(
                 raise _BadInput(f"{name} must be finite, got {v!r}")
         start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
         goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")
-        history = model.history_cells if isinstance(model, MotionModel) else c3_model("curvature_penalty").history_cells
+        if isinstance(model, MotionModel):
+            history = model.history_cells
+        else:
+            history = (unconstrained_model() if model == "unconstrained" else c3_model()).history_cells
     except _BadInput as exc:
         return result(Status.INVALID_INPUT, str(exc))
 

@@ -259,3 +259,26 @@ def test_e1_zigzag_with_a_proper_start_is_straight(d0):
     assert res.max_abs_kappa <= 0.02 / R_MIN
     assert lateral <= 1e-9
     assert cert.min_margin_to_corridor == pytest.approx(0.5, rel=1e-6)
+
+
+def test_unconstrained_model_forbids_single_cells(monkeypatch):
+    seen = []
+    real_search = planning.search
+
+    def spy_search(*args, **kwargs):
+        seen.append([np.array(w) for w in kwargs["forbidden"]])
+        return real_search(*args, **kwargs)
+
+    real_smooth = planning.smooth
+    state = {"n": 0}
+
+    def once(layout, cells, r_min, **kw):
+        state["n"] += 1
+        if state["n"] == 1:
+            return SmoothResult(ok=False, path=None, reason="x", failed_cell=2, failed_portal=2)
+        return real_smooth(layout, cells, r_min, **kw)
+
+    monkeypatch.setattr(planning, "search", spy_search)
+    monkeypatch.setattr(planning, "smooth", once)
+    res = plan(_open_grid(), (0, 0), (8, 0), r_min=R_MIN, model="unconstrained")
+    assert res.research_attempts == 1 and len(seen[1][0]) == 1

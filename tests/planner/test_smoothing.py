@@ -255,3 +255,45 @@ def test_reversal_pairs_order_like_the_paper():
     assert meds[1] == 0.0
     assert meds[8] > meds[2]
     assert meds[9] == max(meds.values())
+
+
+# --- primitive costs from our smoother and the random path generator -------------------------------
+
+
+def test_computed_primitive_costs_rank_like_table_ii():
+    from planner.primitive_costs import compute_primitive_costs, format_comparison_table, spearman
+    from planner.primitives import cost_table
+
+    costs = compute_primitive_costs()
+    assert sorted(costs) == list(range(1, 10))
+    assert costs[1] == 0.0 and all(0.0 <= v <= 1.0 for v in costs.values())
+    rho = spearman(np.array([costs[p.id] for p in PRIMITIVES]), np.array([p.ribbon for p in PRIMITIVES]))
+    assert rho >= 0.8  # measured 0.88; the values themselves are not expected to match
+    np.testing.assert_allclose(cost_table("computed")[1:], [costs[i] for i in range(1, 10)])
+    text = format_comparison_table()
+    assert "computed" in text and "Spearman" in text and len(text.splitlines()) == 12
+
+
+def test_computed_costs_bad_ratio():
+    from planner.primitive_costs import compute_primitive_costs
+
+    with pytest.raises(ValueError):
+        compute_primitive_costs(0.0)
+    with pytest.raises(RuntimeError, match="primitive 9"):
+        compute_primitive_costs(4.5)  # above ID 9's `enter` limit 3.5 R = 4.04 A
+
+
+def test_random_paths_are_admissible_and_simple():
+    from planner.primitives import is_admissible
+
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 5, 50, 300):
+        cells = random_admissible_cells(rng, n)
+        assert cells.shape == (n, 2) and len(np.unique(cells, axis=0)) == n
+        if n > 2:
+            steps = np.diff(cells, axis=0)
+            dirs = np.array([int(np.flatnonzero(np.all(s == np.array([(1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1)]), axis=1))[0]) for s in steps])
+            t = (np.diff(dirs) + 3) % 6 - 3
+            assert is_admissible(tuple(int(v) for v in t))
+    with pytest.raises(ValueError):
+        random_admissible_cells(rng, 0)
