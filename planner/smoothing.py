@@ -191,7 +191,8 @@ def smooth(
     along the first step; ``goal_yaw`` (rad) the requested final heading within
     ``goal_yaw_tolerance`` (free when None); ``sample_spacing`` (m, default r_c/4) of the output
     samples; ``margin`` (m, default 0.01 r_c) the inward safety margin of the cell edges that are
-    not portals; ``passes`` the DP discretisations tried in order.
+    not portals (reduced to half the start point's distance to its cell's edges when that is
+    smaller); ``passes`` the DP discretisations tried in order.
 
     Returns a SmoothResult: ``ok`` with the path, or the reason and the cell/portal where the
     smoother dead-ended. Raises planner.ribbon.RibbonError for cells that are not a grid path
@@ -214,15 +215,20 @@ def smooth(
     unit = layout.r_c
     cr, sr = math.cos(rot), math.sin(rot)
     local = Layout(1.0)
-    corridor = build_corridor(local, c - c[0], delta / unit)
     if start_pose is None:
-        th0 = float(local.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else 0.0
         p0 = np.zeros(2)
     else:
         pw = np.array([float(start_pose[0]), float(start_pose[1])]) - centre0
         if not np.all(np.isfinite(pw)) or not math.isfinite(float(start_pose[2])):
             raise ValueError("start_pose must be finite")
         p0 = np.array([cr * pw[0] + sr * pw[1], -sr * pw[0] + cr * pw[1]]) / unit
+    # a start closer to its cell's edges than the margin shrinks the margin (to half its distance)
+    ang = np.radians(60.0 * np.arange(6))
+    room = 1.0 - float(np.max(np.cos(ang) * p0[0] + np.sin(ang) * p0[1]))
+    corridor = build_corridor(local, c - c[0], min(delta / unit, 0.5 * max(room, 0.0)))
+    if start_pose is None:
+        th0 = float(local.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else 0.0
+    else:
         th0 = float(start_pose[2]) - rot
     kmax = unit / r_min
 

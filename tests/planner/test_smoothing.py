@@ -297,3 +297,11 @@ def test_random_paths_are_admissible_and_simple():
             assert is_admissible(tuple(int(v) for v in t))
     with pytest.raises(ValueError):
         random_admissible_cells(rng, 0)
+
+
+def test_start_near_the_cell_edge_reduces_the_margin():
+    cells = np.array([[i, 0] for i in range(6)])
+    # 0.004 r_c inside the back edge (outward normal at 180 deg), closer than the 0.01 r_c margin
+    p = np.array([-0.996, 0.1])
+    res = smooth(LAYOUT, cells, R_MIN, start_pose=(p[0], p[1], 0.0))
+    _assert_certified(LAYOUT, cells, res, R_MIN, start_pose=(p[0], p[1], 0.0))
