@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hexgrid import Layout
 from planner.certificate import certify
@@ -305,3 +307,15 @@ def test_start_near_the_cell_edge_reduces_the_margin():
     p = np.array([-0.996, 0.1])
     res = smooth(LAYOUT, cells, R_MIN, start_pose=(p[0], p[1], 0.0))
     _assert_certified(LAYOUT, cells, res, R_MIN, start_pose=(p[0], p[1], 0.0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 40), margin=st.sampled_from([0.001, 0.01, 0.05]))
+def test_property_smooth_is_certified(seed, n, margin):
+    rng = np.random.default_rng(seed)
+    lay = Layout(float(rng.uniform(0.2, 5.0)), origin=tuple(rng.uniform(-1e3, 1e3, 2)), rotation=float(rng.uniform(-4, 4)))
+    cells = random_admissible_cells(rng, n) + rng.integers(-1000, 1000, 2)
+    r_min = C3_RATIO * lay.r_c
+    res = smooth(lay, cells, r_min, margin=margin * lay.r_c)
+    cert = _assert_certified(lay, cells, res, r_min)
+    assert cert.min_margin_to_corridor >= margin * lay.r_c * (1 - 1e-6) - 1e-9
