@@ -1,8 +1,8 @@
 """The ribbon smoother: a G1 arc spline inside the cells of a grid path (design.md section 5).
 
-RibbonDP (ribbon-and-primitives.md 1.3): one constant-curvature arc per cell with knots on the
-portals, found by a dynamic programme over portal crossings (planner.smoothing_kernel) that
-minimises the bending energy sum(k^2 L) under |k| <= 1/r_min. The path starts exactly at the
+RibbonDP (ribbon-and-primitives.md 1.3): one constant-curvature arc per cell (two for an S-bend
+in the finer passes) with knots on the portals, found by a dynamic programme over portal
+crossings (planner.smoothing_kernel) that minimises the bending energy sum(k^2 L) under |k| <= 1/r_min. The path starts exactly at the
 start pose, crosses every portal inside its (margin-shrunk) span and, after the last portal,
 continues straight into the goal cell, so it ends strictly inside the goal cell. When the
 discretisation misses a solution, the DP is repeated with finer settings before it fails.
@@ -39,19 +39,21 @@ MIN_EXTENSION_FRACTION = 0.2
 class DPSettings:
     """Discretisation of one RibbonDP pass: curvatures sampled per state, position x heading
     bins that keep their cheapest state, and position x ``n_central`` heading groups that keep
-    their most central state (so that pruning is never by cost alone)."""
+    their most central state (so that pruning is never by cost alone); ``split`` also tries two
+    arcs per cell (S-bends)."""
 
     n_samples: int
     n_pos: int
     n_head: int
     n_central: int
+    split: bool = False
 
 
 #: Passes tried in order until one succeeds: fast first, then finer.
 DEFAULT_PASSES = (
     DPSettings(n_samples=5, n_pos=4, n_head=24, n_central=4),
-    DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8),
-    DPSettings(n_samples=11, n_pos=12, n_head=72, n_central=72),
+    DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8, split=True),
+    DPSettings(n_samples=11, n_pos=12, n_head=72, n_central=72, split=True),
 )
 
 
@@ -252,7 +254,7 @@ def smooth(
             n_run += 1
             status, fail, body, cost, end = _k.ribbon_dp(
                 lsegs, nl, rsegs, nr, portals, normals, float(p0[0]), float(p0[1]), th0, kmax,
-                settings.n_samples, settings.n_pos, settings.n_head, settings.n_central, gy, float(goal_yaw_tolerance),
+                settings.n_samples, settings.n_pos, settings.n_head, settings.n_central, settings.split, gy, float(goal_yaw_tolerance),
                 goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * local.r_c,
             )  # fmt: skip
             if status == _k.OK:
@@ -274,6 +276,7 @@ def smooth(
     t_exit = _k._ray_exit(corridor.polygons[-1], end[0], end[1], u[0], u[1])
     foot = float((local.cell_to_world(c[-1:] - c[0])[0] - end[:2]) @ u)
     ext = float(np.clip(foot, 0.25 * t_exit, 0.75 * t_exit))
+    body = body[body[:, 4] > 0.0]  # the unused second arc of cells without an S-bend
     arcs = np.concatenate([body, [[end[0], end[1], end[2], 0.0, ext]]], axis=0)
     # back to the world frame
     x, y = arcs[:, 0] * unit, arcs[:, 1] * unit

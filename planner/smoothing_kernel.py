@@ -156,6 +156,38 @@ def _ray_exit(poly, px, py, ux, uy):
     return best
 
 
+@njit(cache=True, inline="always")
+def _interval(j, px, py, ux, uy, lsegs, nl, rsegs, nr, kmax):
+    """Exact curvature interval [lo, hi] of arcs from (p, u) that stay inside cell j (lo > hi: none)."""
+    hi = kmax
+    lo = -kmax
+    for q in range(nl[j]):
+        v = _kc_extreme(px, py, ux, uy, lsegs[j, q, 0], lsegs[j, q, 1], lsegs[j, q, 2], lsegs[j, q, 3], True)
+        if v < hi:
+            hi = v
+    if lo > hi:
+        return lo, hi
+    for q in range(nr[j]):
+        v = _kc_extreme(px, py, ux, uy, rsegs[j, q, 0], rsegs[j, q, 1], rsegs[j, q, 2], rsegs[j, q, 3], False)
+        if v > lo:
+            lo = v
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _sample(lo, hi, n_samples, ks):
+    """Curvatures to try from [lo, hi]: n_samples evenly with both ends, plus 0 when inside; count."""
+    if hi - lo < 1e-12 or n_samples == 1:
+        ks[0] = 0.5 * (lo + hi)
+        return 1
+    for i in range(n_samples):
+        ks[i] = lo + (hi - lo) * i / (n_samples - 1)
+    if lo < 0.0 < hi:
+        ks[n_samples] = 0.0
+        return n_samples + 1
+    return n_samples
+
+
 @njit(cache=True)
 def ribbon_dp(
     lsegs,
@@ -172,6 +204,7 @@ def ribbon_dp(
     n_pos,
     n_head,
     n_central,
+    split,
     goal_yaw,
     goal_tol,
     use_goal_yaw,
@@ -184,26 +217,22 @@ def ribbon_dp(
     exit portal (right x, y, left x, y); normals (C,) yaw of each portal's outward normal;
     start pose (p0x, p0y, th0); kmax = 1/r_min; n_samples curvatures per state; n_pos x n_head
     bins per portal keep their cheapest state, and n_pos x n_central coarser bins (0: none) their
-    most central one (closest to the portal's middle); a final state must have its heading within goal_tol of goal_yaw (when
-    use_goal_yaw) and room for a straight of min_extension inside goal_poly (M, 2), the
-    counter-clockwise goal cell. Returns (status, fail_index, arcs (C, 5) x0, y0, yaw0, kappa, length,
-    cost, end pose (3,) on the last portal).
+    most central one (closest to the portal's middle); ``split`` also tries two arcs in a cell
+    (an S-bend: the first arc to half its crossing length, then a second one from there). A
+    final state must have its heading within goal_tol of goal_yaw (when use_goal_yaw) and room
+    for a straight of min_extension inside goal_poly (M, 2), the counter-clockwise goal cell.
+    Returns (status, fail_index, arcs (2C, 5) x0, y0, yaw0, kappa, length (two per cell, the
+    second of zero length when unused), cost, end pose (3,) on the last portal).
     """
     C = lsegs.shape[0]
     n_fine = n_pos * n_head
     cap = n_fine + n_pos * n_central
     total = C * cap
-    sx = np.empty(total)
-    sy = np.empty(total)
-    sth = np.empty(total)
-    scost = np.empty(total)
-    sk = np.empty(total)
-    slen = np.empty(total)
-    scent = np.empty(total)
+    st = np.empty((total, 9))  # x, y, yaw, cost, k, len, k1, len1, centrality
     spar = np.empty(total, np.int64)
     sfine = np.empty(total, np.int64)
     sid = np.full(total, -1, np.int64)
-    arcs = np.zeros((C, 5))
+    arcs = np.zeros((2 * C, 5))
     end = np.zeros(3)
     cand = 0
     span_max = 0.0
@@ -213,109 +242,119 @@ def ribbon_dp(
         span_max = max(span_max, math.sqrt(ex * ex + ey * ey))
     s_max = 20.0 * span_max + 1.0
     ks = np.empty(n_samples + 1)
+    ks2 = np.empty(n_samples + 1)
+    cand_row = np.empty(9)
     for j in range(C):
         rx = portals[j, 0]
         ry = portals[j, 1]
-        lx = portals[j, 2]
-        ly = portals[j, 3]
-        vx = lx - rx
-        vy = ly - ry
+        vx = portals[j, 2] - rx
+        vy = portals[j, 3] - ry
         plen2 = vx * vx + vy * vy
         mx = math.cos(normals[j])
         my = math.sin(normals[j])
+        # the line the cell is entered through, with its normal pointing back out
+        if j == 0:
+            ex0, ey0, emx, emy = p0x, p0y, -math.cos(th0), -math.sin(th0)
+        else:
+            ex0, ey0 = portals[j - 1, 0], portals[j - 1, 1]
+            emx, emy = -math.cos(normals[j - 1]), -math.sin(normals[j - 1])
         base_out = j * cap
         n_prev = 1 if j == 0 else cap
         base_in = (j - 1) * cap
         written = 0
         for si in range(n_prev):
             if j == 0:
-                px = p0x
-                py = p0y
-                th = th0
-                cost = 0.0
-                parent = -1
+                px, py, th, cost, parent = p0x, p0y, th0, 0.0, -1
             else:
                 g = base_in + si
                 if sid[g] < 0:
                     continue
                 if si >= n_fine and sid[g] == sid[base_in + sfine[g]]:
                     continue  # this most central state is also the cheapest of its bin
-                px = sx[g]
-                py = sy[g]
-                th = sth[g]
-                cost = scost[g]
-                parent = g
+                px, py, th, cost, parent = st[g, 0], st[g, 1], st[g, 2], st[g, 3], g
             ux = math.cos(th)
             uy = math.sin(th)
-            hi = kmax
-            lo = -kmax
-            for q in range(nl[j]):
-                v = _kc_extreme(px, py, ux, uy, lsegs[j, q, 0], lsegs[j, q, 1], lsegs[j, q, 2], lsegs[j, q, 3], True)
-                if v < hi:
-                    hi = v
+            lo, hi = _interval(j, px, py, ux, uy, lsegs, nl, rsegs, nr, kmax)
             if lo > hi:
                 continue
-            for q in range(nr[j]):
-                v = _kc_extreme(px, py, ux, uy, rsegs[j, q, 0], rsegs[j, q, 1], rsegs[j, q, 2], rsegs[j, q, 3], False)
-                if v > lo:
-                    lo = v
-            if lo > hi:
-                continue
-            m = 0
-            if hi - lo < 1e-12 or n_samples == 1:
-                ks[0] = 0.5 * (lo + hi)
-                m = 1
-            else:
-                for i in range(n_samples):
-                    ks[i] = lo + (hi - lo) * i / (n_samples - 1)
-                m = n_samples
-                if lo < 0.0 < hi:
-                    ks[m] = 0.0
-                    m += 1
+            m = _sample(lo, hi, n_samples, ks)
             for i in range(m):
                 k = ks[i]
                 s = _cross_line(px, py, ux, uy, k, rx, ry, mx, my, s_max)
                 if s < 0.0:
                     continue
-                S, Cc = _arc_sc(k, s)
-                qx = px + ux * S - uy * Cc
-                qy = py + uy * S + ux * Cc
-                # position along the portal: 0 at the right end, 1 at the left end
-                u = ((qx - rx) * vx + (qy - ry) * vy) / plen2
-                # crossings at a portal's very ends would start the next arc on a corner of the
-                # next cell, where the funnel test is ill-conditioned: keep them strictly inside
-                if u < PORTAL_END_GUARD or u > 1.0 - PORTAL_END_GUARD:
-                    continue
-                th2 = th + k * s
-                rel = _wrap(th2 - normals[j])
-                if abs(rel) >= 0.5 * math.pi:
-                    continue
-                c2 = cost + k * k * s
-                pb = min(int(u * n_pos), n_pos - 1)
-                hb = min(int((rel + 0.5 * math.pi) / math.pi * n_head), n_head - 1)
-                fine = pb * n_head + hb
-                cent = abs(u - 0.5)
-                this_id = cand
-                cand += 1
-                for t in range(2 if n_central > 0 else 1):
-                    if t == 0:
-                        gs = base_out + fine
-                        better = sid[gs] < 0 or c2 < scost[gs]
+                for piece in range(2 if split else 1):
+                    if piece == 0:
+                        # one arc through the cell
+                        qx0, qy0, th1, k1, s1, c1 = px, py, th, 0.0, 0.0, cost
+                        k2, s2 = k, s
+                        m2 = 1
                     else:
-                        gs = base_out + n_fine + pb * n_central + (hb * n_central) // n_head
-                        better = sid[gs] < 0 or cent < scent[gs]
-                    if better:
-                        sfine[gs] = fine
-                        sx[gs] = qx
-                        sy[gs] = qy
-                        sth[gs] = th2
-                        scost[gs] = c2
-                        sk[gs] = k
-                        slen[gs] = s
-                        scent[gs] = cent
-                        spar[gs] = parent
-                        sid[gs] = this_id
-                        written += 1
+                        # S-bend: this arc to half way, then a second arc from there
+                        s1 = 0.5 * s
+                        k1 = k
+                        S1, C1 = _arc_sc(k1, s1)
+                        qx0 = px + ux * S1 - uy * C1
+                        qy0 = py + uy * S1 + ux * C1
+                        th1 = th + k1 * s1
+                        c1 = cost + k1 * k1 * s1
+                        lo2, hi2 = _interval(j, qx0, qy0, math.cos(th1), math.sin(th1), lsegs, nl, rsegs, nr, kmax)
+                        if lo2 > hi2:
+                            break
+                        m2 = _sample(lo2, hi2, n_samples, ks2)
+                    u1x = math.cos(th1)
+                    u1y = math.sin(th1)
+                    for i2 in range(m2):
+                        if piece == 1:
+                            k2 = ks2[i2]
+                            if abs(k2 - k1) < 1e-12:
+                                continue  # the single arc, already offered
+                            s2 = _cross_line(qx0, qy0, u1x, u1y, k2, rx, ry, mx, my, s_max)
+                            if s2 < 0.0:
+                                continue
+                            sb = _cross_line(qx0, qy0, u1x, u1y, k2, ex0, ey0, emx, emy, s_max)
+                            if 0.0 < sb < s2:
+                                continue  # it would leave back through the entry first
+                        S, Cc = _arc_sc(k2, s2)
+                        qx = qx0 + u1x * S - u1y * Cc
+                        qy = qy0 + u1y * S + u1x * Cc
+                        # position along the portal: 0 at the right end, 1 at the left end
+                        u = ((qx - rx) * vx + (qy - ry) * vy) / plen2
+                        # crossings at a portal's very ends would start the next arc on a corner
+                        # of the next cell, where the funnel test is ill-conditioned
+                        if u < PORTAL_END_GUARD or u > 1.0 - PORTAL_END_GUARD:
+                            continue
+                        th2 = th1 + k2 * s2
+                        rel = _wrap(th2 - normals[j])
+                        if abs(rel) >= 0.5 * math.pi:
+                            continue
+                        pb = min(int(u * n_pos), n_pos - 1)
+                        hb = min(int((rel + 0.5 * math.pi) / math.pi * n_head), n_head - 1)
+                        fine = pb * n_head + hb
+                        cand_row[0] = qx
+                        cand_row[1] = qy
+                        cand_row[2] = th2
+                        cand_row[3] = c1 + k2 * k2 * s2
+                        cand_row[4] = k2
+                        cand_row[5] = s2
+                        cand_row[6] = k1
+                        cand_row[7] = s1
+                        cand_row[8] = abs(u - 0.5)
+                        this_id = cand
+                        cand += 1
+                        for t in range(2 if n_central > 0 else 1):
+                            if t == 0:
+                                gs = base_out + fine
+                                better = sid[gs] < 0 or cand_row[3] < st[gs, 3]
+                            else:
+                                gs = base_out + n_fine + pb * n_central + (hb * n_central) // n_head
+                                better = sid[gs] < 0 or cand_row[8] < st[gs, 8]
+                            if better:
+                                st[gs, :] = cand_row
+                                sfine[gs] = fine
+                                spar[gs] = parent
+                                sid[gs] = this_id
+                                written += 1
         if written == 0:
             return DEAD_END, j, arcs, 0.0, end
     # best final state
@@ -326,30 +365,41 @@ def ribbon_dp(
         g = base + si
         if sid[g] < 0:
             continue
-        if use_goal_yaw and abs(_wrap(sth[g] - goal_yaw)) > goal_tol:
+        if use_goal_yaw and abs(_wrap(st[g, 2] - goal_yaw)) > goal_tol:
             continue
-        if _ray_exit(goal_poly, sx[g], sy[g], math.cos(sth[g]), math.sin(sth[g])) < min_extension:
+        if _ray_exit(goal_poly, st[g, 0], st[g, 1], math.cos(st[g, 2]), math.sin(st[g, 2])) < min_extension:
             continue
-        if scost[g] < best_cost:
-            best_cost = scost[g]
+        if st[g, 3] < best_cost:
+            best_cost = st[g, 3]
             best = g
     if best < 0:
         return NO_GOAL_STATE, C - 1, arcs, 0.0, end
-    end[0] = sx[best]
-    end[1] = sy[best]
-    end[2] = sth[best]
+    end[0] = st[best, 0]
+    end[1] = st[best, 1]
+    end[2] = st[best, 2]
     g = best
     for j in range(C - 1, -1, -1):
         par = spar[g]
         if par < 0:
-            arcs[j, 0] = p0x
-            arcs[j, 1] = p0y
-            arcs[j, 2] = th0
+            x, y, th = p0x, p0y, th0
         else:
-            arcs[j, 0] = sx[par]
-            arcs[j, 1] = sy[par]
-            arcs[j, 2] = sth[par]
-        arcs[j, 3] = sk[g]
-        arcs[j, 4] = slen[g]
+            x, y, th = st[par, 0], st[par, 1], st[par, 2]
+        k1, s1 = st[g, 6], st[g, 7]
+        if s1 > 0.0:
+            # the S-bend's first arc, and the pose where the second begins (same arithmetic as above)
+            arcs[2 * j, 0] = x
+            arcs[2 * j, 1] = y
+            arcs[2 * j, 2] = th
+            arcs[2 * j, 3] = k1
+            arcs[2 * j, 4] = s1
+            S1, C1 = _arc_sc(k1, s1)
+            ux = math.cos(th)
+            uy = math.sin(th)
+            x, y, th = x + ux * S1 - uy * C1, y + uy * S1 + ux * C1, th + k1 * s1
+        arcs[2 * j + 1, 0] = x
+        arcs[2 * j + 1, 1] = y
+        arcs[2 * j + 1, 2] = th
+        arcs[2 * j + 1, 3] = st[g, 4]
+        arcs[2 * j + 1, 4] = st[g, 5]
         g = par
     return OK, -1, arcs, best_cost, end
