@@ -18,7 +18,7 @@ from planner.primitive_costs import C3_RATIO, primitive_cells
 from planner.primitives import ADMISSIBLE_TRIPLES, PRIMITIVES
 from planner.random_paths import random_admissible_cells
 from planner.ribbon import RibbonError
-from planner.smoothing import sample_arcs, smooth, weighted_median_abs_kappa
+from planner.smoothing import DPSettings, sample_arcs, smooth, weighted_median_abs_kappa
 
 LAYOUT = Layout(1.0)
 R_MIN = C3_RATIO * LAYOUT.r_c  # r_c is the apothem
@@ -319,3 +319,23 @@ def test_property_smooth_is_certified(seed, n, margin):
     res = smooth(lay, cells, r_min, margin=margin * lay.r_c)
     cert = _assert_certified(lay, cells, res, r_min)
     assert cert.min_margin_to_corridor >= margin * lay.r_c * (1 - 1e-6) - 1e-9
+
+
+def test_s_bends_are_certified():
+    # a pass with S-bends on a window that needs them at this discretisation
+    cells = primitive_cells((0, 0, 2))
+    only = (DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8, split=True),)
+    res = smooth(LAYOUT, cells, R_MIN, passes=only)
+    _assert_certified(LAYOUT, cells, res, R_MIN)
+    assert len(res.path.arcs) > len(cells)  # some cell holds two arcs
+    # at a turning radius beyond the c3 bound (3.329 circumradii) every success is still certified
+    rng = np.random.default_rng(9)
+    r_min = 3.329 * LAYOUT.circumradius
+    done = 0
+    for _ in range(15):
+        cells = random_admissible_cells(rng, 40)
+        res = smooth(LAYOUT, cells, r_min)
+        if res.ok:
+            _assert_certified(LAYOUT, cells, res, r_min)
+            done += 1
+    assert done >= 10
