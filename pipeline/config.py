@@ -35,6 +35,7 @@ __all__ = [
     "SmootherConfig",
     "VehicleConfig",
     "dump_defaults",
+    "format_toml",
     "load_config",
     "parse_override",
 ]
@@ -450,15 +451,24 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"no TOML form for {value!r}")
 
 
-def dump_defaults() -> str:
-    """The default configuration as commented TOML text (parses back to ``Config()``)."""
-    lines = ["# hexpath configuration: every key with its default (hexpath config --dump)."]
-    raw = Config().as_raw_dict()
+def format_toml(config: Config, *, comments: bool = False) -> str:
+    """``config`` as TOML text (keys as configured, "auto" kept) that parses back to an equal Config;
+    ``comments`` adds each section's description."""
+    lines = []
+    raw = config.as_raw_dict()
     for name, cls in _SECTIONS.items():
-        doc = (cls.__doc__ or "").strip().splitlines()
-        lines.append("")
-        lines.extend(f"# {line.strip()}".rstrip().replace("``", "") for line in doc)
+        if lines:
+            lines.append("")
+        if comments:
+            doc = (cls.__doc__ or "").strip().splitlines()
+            lines.extend(f"# {line.strip()}".rstrip().replace("``", "") for line in doc)
         lines.append(f"[{name}]")
         lines.extend(f"{key} = {_toml_value(value)}" for key, value in raw[name].items())
     return "\n".join(lines) + "\n"
 
+
+def dump_defaults() -> str:
+    """The default configuration as commented TOML text (parses back to ``Config()``)."""
+    return "# hexpath configuration: every key with its default (hexpath config --dump).\n\n" + format_toml(
+        Config(), comments=True
+    )

@@ -25,7 +25,7 @@ from typing import Any
 from planner.results import Endpoint, PlanResult, Pose, Status
 
 from .config import Config, load_config
-from .errors import PipelineError
+from .errors import InputNotFound, PipelineError
 
 __all__ = [
     "InputKind",
@@ -70,8 +70,13 @@ def exit_status(status: Status) -> int:
 
 
 def input_kind(path: str | Path) -> InputKind:
-    """What ``path`` is, by suffix (a directory is a rosbag2 log); raises RunError if none fits."""
+    """What ``path`` is, by suffix (a directory is a rosbag2 log).
+
+    Raises InputNotFound when it does not exist, RunError (INVALID_INPUT) when no kind fits.
+    """
     p = Path(path)
+    if not p.exists():
+        raise InputNotFound(p)
     if p.is_dir() or p.suffix.lower() in _LOG_SUFFIXES:
         return "log"
     kind = _MAP_SUFFIXES.get(p.suffix.lower())
