@@ -89,7 +89,9 @@ class Scene:
 
     @property
     def duration_ns(self) -> int:
-        return int(round(sum(s.length for s in self.drive) / self.speed * 1e9))
+        """The drive's duration rounded up to whole /tf periods (so the last /tf is the final pose)."""
+        drive_ns = sum(s.length for s in self.drive) / self.speed * 1e9
+        return int(math.ceil(round(drive_ns) / TF_PERIOD_NS)) * TF_PERIOD_NS
 
     @property
     def final_pose(self) -> tuple[float, float, float]:
@@ -482,11 +484,13 @@ def write_log(scene: Scene, path: Path) -> dict[str, int]:
 
     emit(T0_NS, "/tf_static", m["tf2_msgs/msg/TFMessage"](transforms=[_transform(T0_NS, "base_link", "lidar", *LIDAR_MOUNT, 0.0)]))
     tf_times = np.arange(0, duration + 1, TF_PERIOD_NS)
-    poses = integrate(scene.start, scene.drive, tf_times * 1e-9 * scene.speed)
-    kappas = _curvature_at(scene.drive, tf_times * 1e-9 * scene.speed)
-    for dt, pose, kappa in zip(tf_times, poses, kappas):
+    travelled = tf_times * 1e-9 * scene.speed
+    poses = integrate(scene.start, scene.drive, travelled)
+    kappas = _curvature_at(scene.drive, travelled)
+    drive_length = sum(seg.length for seg in scene.drive)
+    for dt, pose, kappa, s in zip(tf_times, poses, kappas, travelled):
         t_ns = T0_NS + int(dt)
-        moving = dt < duration
+        moving = s < drive_length
         drift = odom_drift(dt * 1e-9)
         odom_pose = compose(invert(drift), tuple(pose))
         emit(t_ns, "/tf", m["tf2_msgs/msg/TFMessage"](transforms=[
