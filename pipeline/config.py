@@ -51,7 +51,7 @@ MODEL_LIMITS: dict[str, float] = {"c3": 3.329, "unconstrained": math.inf}
 COST_TABLE_NAMES = ("ribbon", "adapted_ribbon", "curvature_penalty", "computed")
 HEURISTICS = ("euclidean", "obstacle_aware")
 UNKNOWN_POLICIES = ("occupied", "free")
-GROUND_MODELS = ("ransac", "flat")
+GROUND_MODELS = ("ransac", "none")
 N_PRIMITIVES = 9
 
 # Relative slack on r_min / r_c so that the "auto" r_c (exactly at the limit) never fails by rounding.
@@ -190,9 +190,11 @@ class GridConfig:
 class MapConfig:
     """``[map]``: how unknown space counts, which topics and frames to read, cloud processing.
 
-    Topics set to "auto" are found by message type. ``voxel_m`` is the voxel size of cloud
-    downsampling (0 = none); ``ground`` "ransac" fits the ground plane, "flat" takes z = 0 of the
-    map frame; obstacle points are those ``height_min``..``height_max`` metres above ground.
+    Topics set to "auto" are found by message type (the map from an OccupancyGrid topic, else
+    point clouds, else laser scans; name at most one of the three). ``voxel_m`` is the voxel size of cloud
+    downsampling; ``ground`` "ransac" fits the ground plane and keeps the points ``height_min``..
+    ``height_max`` metres above it as obstacles, "none" takes every point as an obstacle (clouds
+    that are obstacle-only already).
     """
 
     unknown: str = "occupied"
@@ -203,7 +205,7 @@ class MapConfig:
     odom_topic: str = AUTO
     map_frame: str = "map"
     base_frame: str = "base_link"
-    voxel_m: float = 0.1
+    voxel_m: float = 0.05
     ground: str = "ransac"
     height_min: float = 0.2
     height_max: float = 2.0
@@ -213,7 +215,7 @@ class MapConfig:
         _choice("map.unknown", self.unknown, UNKNOWN_POLICIES)
         for name in ("map_topic", "cloud_topic", "scan_topic", "goal_topic", "odom_topic", "map_frame", "base_frame"):
             _topic(f"map.{name}", getattr(self, name))
-        object.__setattr__(self, "voxel_m", _number("map.voxel_m", self.voxel_m, minimum=0.0, strict=False))
+        object.__setattr__(self, "voxel_m", _number("map.voxel_m", self.voxel_m, minimum=0.0))
         _choice("map.ground", self.ground, GROUND_MODELS)
         object.__setattr__(self, "height_min", _number("map.height_min", self.height_min))
         object.__setattr__(self, "height_max", _number("map.height_max", self.height_max))
@@ -223,6 +225,9 @@ class MapConfig:
                 "map.height_max",
             )
         _boolean("map.outlier_removal", self.outlier_removal)
+        named = [f"map.{n}_topic" for n in ("map", "cloud", "scan") if getattr(self, f"{n}_topic") != AUTO]
+        if len(named) > 1:
+            raise ConfigError(f"name at most one map source: {' and '.join(named)} are both set", named[1])
 
     def topic(self, name: str) -> str | None:
         """The topic ``name`` ("map", "cloud", "scan", "goal", "odom"), None when found by type."""

@@ -189,58 +189,129 @@ class _Timer:
 
 
 # --------------------------------------------------------------------------------------------
-# stage calls (one per announced API)
+# stage calls (one per stage API)
+
+#: Neighbours of the statistical outlier removal when ``[map] outlier_removal`` is on.
+OUTLIER_NEIGHBOURS = 20
 
 
 def _module(name: str):
     return importlib.import_module(name)
 
 
-def _import_stages(kind: InputKind, config: Config, rerun: bool) -> None:
+def _import_stages(kind: InputKind, rerun: bool, png: bool) -> None:
     """Load the stage modules up front so that their import cost is timed as its own stage."""
-    names = ["hexgrid", "planner", "pipeline.plan_json"]
-    names.append("pipeline.mapping" if kind == "log" else "pipeline.maps")
-    if kind == "log" and config.output.mcap:
+    names = ["hexgrid", "planner", "pipeline.mapping", "pipeline.plan_json"]
+    if kind == "log":
         names.append("pipeline.mcap_output")
     if rerun:
         names.append("pipeline.rerun_output")
+    if png:
+        names.append("pipeline.render")
     for name in names:
         _module(name)
 
 
+def _cloud_config(config: Config):
+    """The ingestion's cloud processing settings from ``[map]``."""
+    m = config.map
+    return _module("pipeline.mapping").CloudConfig(
+        voxel_m=m.voxel_m,
+        height_band_m=(m.height_min, m.height_max),
+        remove_ground=m.ground == "ransac",
+        outlier_neighbours=OUTLIER_NEIGHBOURS if m.outlier_removal else 0,
+    )
+
+
 def _stage_read_map_file(path: Path, config: Config):
-    """A map file: a HexGrid (.hexmap, used as given) or map data (raster or points)."""
-    return _module("pipeline.maps").load_map(path, config=config.map)
+    """MapData of a map file: a raster (.yaml), points (.pcd/.ply) or a ready grid (.hexmap)."""
+    return _module("pipeline.mapping").load_map(path, config=_cloud_config(config))
 
 
 def _stage_log_map(path: Path, config: Config, at_ns: int | None = None):
-    """The map built from a log (clouds / scans accumulated, or the latest OccupancyGrid)."""
-    return _module("pipeline.mapping").build_map_from_log(path, config=config.map, until_ns=at_ns)
-
-
-def _stage_log_updates(path: Path, config: Config) -> Iterator[Any]:
-    """Map snapshots at each map update of a log, in log-time order (each with ``stamp_ns``)."""
-    return _module("pipeline.mapping").map_updates(
-        path, config=config.map, every_n_clouds=config.replay.every_n_clouds
+    """MapData of a log at ``at_ns`` (default: all of it): its OccupancyGrid, else its clouds or scans."""
+    m = config.map
+    return _module("pipeline.mapping").build_map_from_log(
+        path, map_topic=m.topic("map"), cloud_topic=m.topic("cloud"), scan_topic=m.topic("scan"),
+        at_time_ns=at_ns, frame=m.map_frame, config=_cloud_config(config),
     )
 
 
-def _stage_vehicle_pose(path: Path, config: Config, at_ns: int | None = None) -> Pose | None:
-    """The recorded map -> base_link pose (the last one, or at ``at_ns``); None when there is none."""
-    return _module("pipeline.mapping").vehicle_pose(
-        path, map_frame=config.map.map_frame, base_frame=config.map.base_frame, at_ns=at_ns
+def _stage_vehicle_pose(path: Path, config: Config, at_ns: int | None = None) -> Pose:
+    """The recorded map -> base_link pose (the latest, or at ``at_ns``); RunError NO_POSE if none."""
+    errors = _module("pipeline.errors")
+    try:
+        p = _module("pipeline.mapping").vehicle_pose(
+            path, at_ns, base_frame=config.map.base_frame, frame=config.map.map_frame
+        )
+    except errors.TransformNotFound as exc:
+        raise RunError(Status.NO_POSE, f"{exc}; give --start or --start-cell") from None
+    return Pose(p.x, p.y, p.yaw)
+
+
+def _as_goal(p: Any, config: Config) -> Pose:
+    """A decoded goal message as a map-frame Pose (goals in another frame are refused)."""
+    frame = str(p.frame_id).lstrip("/")
+    if frame not in ("", config.map.map_frame):
+        raise RunError(
+            Status.NO_GOAL,
+            f"the goal on {config.map.goal_topic} is in frame {frame!r}, not {config.map.map_frame!r}; "
+            "give --goal or --goal-cell",
+        )
+    return Pose(p.x, p.y, p.yaw)
+
+
+def _no_goal(path: Path, config: Config) -> RunError:
+    return RunError(
+        Status.NO_GOAL, f"{path} has no goal message on {config.map.goal_topic}; give --goal or --goal-cell"
     )
 
 
-def _stage_last_goal(path: Path, config: Config, before_ns: int | None = None) -> Pose | None:
-    """The last goal message (up to ``before_ns``), in the map frame; None when there is none."""
-    return _module("pipeline.mapping").last_goal(
-        path, topic=config.map.topic("goal"), map_frame=config.map.map_frame, before_ns=before_ns
-    )
+def _stage_last_goal(path: Path, config: Config) -> Pose:
+    """The last goal message of the log; RunError NO_GOAL when there is none."""
+    errors = _module("pipeline.errors")
+    try:
+        p = _module("pipeline.mapping").last_goal(path, config.map.goal_topic)
+    except errors.TopicNotFound:
+        raise _no_goal(path, config) from None
+    if p is None:
+        raise _no_goal(path, config)
+    return _as_goal(p, config)
+
+
+def _stage_goals(path: Path, config: Config) -> list[tuple[int, Pose]]:
+    """Every goal message of the log as (log time, Pose), in log-time order (replay)."""
+    sources, messages = _module("pipeline.sources"), _module("pipeline.messages")
+    with sources.LogReader(path) as log:
+        if not any(t.topic == config.map.goal_topic for t in log.topics()):
+            return []
+        return [(m.log_time_ns, _as_goal(messages.decode_pose_stamped(m.msg), config))
+                for m in log.messages([config.map.goal_topic])]
+
+
+def _stage_update_times(path: Path, config: Config) -> list[int]:
+    """Log times of the map updates (replay): every OccupancyGrid, else every ``every_n_clouds``-th
+    cloud or scan and the last one. The source is chosen as the map is (grid, clouds, scans)."""
+    sources, errors = _module("pipeline.sources"), _module("pipeline.errors")
+    m = config.map
+    named = {name: m.topic(name) for name in ("map", "cloud", "scan") if m.topic(name) is not None}
+    with sources.LogReader(path) as log:
+        for kind, name in (("map", "map"), ("pointcloud", "cloud"), ("scan", "scan")):
+            if (name in named) if named else bool(log.find_topics(kind)):
+                topic = log.find_topic(kind, named.get(name))
+                break
+        else:
+            raise errors.NoMapData(path, [(t.topic, t.msgtype) for t in log.topics()])
+        times = [msg.log_time_ns for msg in log.messages([topic])]
+    if kind == "map" or not times:
+        return times
+    n = config.replay.every_n_clouds
+    picked = times[n - 1 :: n]
+    return picked if picked and picked[-1] == times[-1] else [*picked, times[-1]]
 
 
 def _stage_hex_grids(map_data: Any, config: Config, layout: Any = None):
-    """(layout, obstacles, occupancy grid, inflated planning grid) of map data (raster or points).
+    """(layout, obstacles, occupancy grid, inflated planning grid) of a raster or points map.
 
     The layout's origin is the raster's origin (rotated with it) or the bounds' lower corner,
     unless ``layout`` is given (replay keeps the first one so cells stay comparable).
@@ -296,12 +367,11 @@ def _stage_plan(grid: Any, start: Pose | Endpoint, goal: Pose | Endpoint, config
 
 class _Sinks:
     """The optional outputs of a run (MCAP, rerun, PNG) behind one add/close/abort interface;
-    ``paths`` (from :func:`_output_paths`) says which to write."""
+    ``paths`` (from :func:`_output_paths`) says which files to write."""
 
     def __init__(self, paths: Mapping[str, Path], input_path: Path, config: Config, *, force: bool,
                  spawn: bool, connect: str | None) -> None:
         self.paths = {k: v for k, v in paths.items() if k in ("mcap", "rrd", "png")}
-        self._png = self.paths.get("png")
         self._force = force
         self._mcap = self._rerun = None
         try:
@@ -309,21 +379,28 @@ class _Sinks:
                 self._mcap = _module("pipeline.mcap_output").MCAPOutput(
                     self.paths["mcap"], input_path, force=force, config=config.to_dict()
                 )
-            if "rrd" in self.paths:
-                self._rerun = _module("pipeline.rerun_output").RerunOutput(
-                    self.paths["rrd"], force=force, spawn=spawn, connect=connect
+            if "rrd" in self.paths or spawn or connect:
+                self._rerun = _module("pipeline.rerun_output").open_rerun_output(
+                    self.paths.get("rrd"), force=force, spawn=spawn, connect=connect,
+                    recording_id=f"hexpath:{_stem(input_path)}",
                 )
         except BaseException:
             self.abort()
             raise
 
-    def add(self, result: PlanResult, log_time_ns: int | None, map_data: Any, obstacles: Any) -> None:
+    def add(self, result: PlanResult, log_time_ns: int | None, map_data: Any, occupancy: Any, *,
+            timeline: bool) -> None:
+        """Write one plan; ``timeline``: on the rerun log-time timeline (replay), else static."""
+        raster = None if map_data is None else map_data.raster
+        points = None if map_data is None else map_data.points
         if self._mcap is not None:
             self._mcap.add_plan(result, 0 if log_time_ns is None else log_time_ns)
         if self._rerun is not None:
-            self._rerun.log_plan(result, log_time_ns=log_time_ns, map_data=map_data, obstacles=obstacles)
-        if self._png is not None:
-            _module("pipeline.render").render_png(self._png, result, map_data=map_data, force=self._force)
+            self._rerun.add_plan(result, log_time_ns if timeline else None, occupancy=occupancy, raster=raster,
+                                 points=points)
+        if "png" in self.paths:
+            _module("pipeline.render").write_plan_png(self.paths["png"], result, force=self._force, raster=raster,
+                                                      points=points)
 
     def close(self) -> None:
         for sink in (self._mcap, self._rerun):
@@ -365,12 +442,17 @@ def _stem(path: Path) -> str:
 # plan
 
 
-def _as_grid_and_map(source: Any) -> tuple[Any, Any]:
-    """(HexGrid given as is, None) for a .hexmap; (None, map data) otherwise."""
-    hexgrid = _module("hexgrid")
-    if isinstance(source, hexgrid.HexGrid):
-        return source, None
-    return None, source
+@dataclass(frozen=True)
+class _Prepared:
+    """Everything the planner call and the outputs need from the input."""
+
+    map_data: Any  # MapData, or None for a .hexmap
+    obstacles: Any  # hexgrid.Obstacles for the certificate's clearance, None for a .hexmap
+    occupancy: Any  # the hex grid before inflation (None for a .hexmap)
+    grid: Any  # the planning grid
+    start: Pose | Endpoint
+    goal: Pose | Endpoint
+    log_time_ns: int | None
 
 
 def _prepare(
@@ -380,56 +462,36 @@ def _prepare(
     start: Pose | Endpoint | None,
     goal: Pose | Endpoint | None,
     timer: _Timer,
-):
-    """Read the input and build the planning grid; returns (map data, obstacles, grid, start, goal, log time)."""
-    log_time_ns = None
+) -> _Prepared:
+    """Read the input and build the planning grid (a .hexmap is the grid as given)."""
     with timer("read"):
         if kind == "log":
-            if start is None:
-                start = _stage_vehicle_pose(input_path, config)
-                if start is None:
-                    raise RunError(
-                        Status.NO_POSE,
-                        f"{input_path} has no {config.map.map_frame} -> {config.map.base_frame} transform; "
-                        "give --start or --start-cell",
-                    )
-            if goal is None:
-                goal = _stage_last_goal(input_path, config)
-                if goal is None:
-                    raise RunError(
-                        Status.NO_GOAL,
-                        f"{input_path} has no goal message on {config.map.goal_topic}; give --goal or --goal-cell",
-                    )
-            source = None
+            start = start if start is not None else _stage_vehicle_pose(input_path, config)
+            goal = goal if goal is not None else _stage_last_goal(input_path, config)
         else:
-            source = _stage_read_map_file(input_path, config)
-    for name, value in (("start", start), ("goal", goal)):
-        if value is None:
-            raise RunError(Status.INVALID_INPUT, f"a {kind} input has no recorded {name}; give --{name} or --{name}-cell")
+            for name, value in (("start", start), ("goal", goal)):
+                if value is None:
+                    raise RunError(Status.INVALID_INPUT,
+                                   f"a {kind} input records no {name}; give --{name} or --{name}-cell")
+            map_data = _stage_read_map_file(input_path, config)
     with timer("map"):
         if kind == "log":
-            source = _stage_log_map(input_path, config)
-            log_time_ns = getattr(source, "stamp_ns", None)
-    grid, map_data = _as_grid_and_map(source)
-    obstacles = None
+            map_data = _stage_log_map(input_path, config)
+    if map_data.grid is not None:
+        return _Prepared(None, None, None, map_data.grid, start, goal, None)
     with timer("rasterise_inflate"):
-        if grid is None:
-            _, obstacles, _, grid = _stage_hex_grids(map_data, config)
-    return map_data, obstacles, grid, start, goal, log_time_ns
+        _, obstacles, occupancy, grid = _stage_hex_grids(map_data, config)
+    return _Prepared(map_data, obstacles, occupancy, grid, start, goal, map_data.stamp_ns)
 
 
 def _fold_plan_timing(result: PlanResult, timer: _Timer, elapsed: float) -> None:
-    """Add the planner's own stage times (search, smooth) to the run's timer; ``elapsed`` (the
-    whole call) counts as search when the planner reports none."""
-    inner = dict(result.timing)
-    search_s, smooth_s = inner.pop("search", None), inner.pop("smooth", None)
-    if search_s is None and smooth_s is None:
+    """Add the planner's own stage times (search, smooth, certify) to the run's timer; ``elapsed``
+    (the whole call) counts as search when the planner reports none."""
+    inner = {k: v for k, v in result.timing.items() if k != "total"}
+    if not inner:
         timer.add("search", elapsed)
-    else:
-        timer.add("search", search_s or 0.0)
-        timer.add("smooth", smooth_s or 0.0)
     for k, v in inner.items():
-        timer.add(f"plan_{k}", v)
+        timer.add(k, v)
 
 
 def run_plan(
@@ -464,14 +526,14 @@ def run_plan(
     writing = outdir is not None
     timer = _Timer()
     with timer("import"):
-        _import_stages(kind, config, rerun and writing)
+        _import_stages(kind, rerun and writing, png and writing)
     if writing:
         outdir = Path(outdir)
         paths = _output_paths(outdir, _stem(input_path), kind, config, rerun=rerun, png=png, replay=False)
         _check_outputs_free(paths, force)
-    map_data, obstacles, grid, start, goal, log_time_ns = _prepare(input_path, kind, config, start, goal, timer)
+    prep = _prepare(input_path, kind, config, start, goal, timer)
     t0 = time.perf_counter()
-    result = _stage_plan(grid, start, goal, config, obstacles)
+    result = _stage_plan(prep.grid, prep.start, prep.goal, config, prep.obstacles)
     _fold_plan_timing(result, timer, time.perf_counter() - t0)
     if not writing:
         timing = timer.record()
@@ -480,7 +542,7 @@ def run_plan(
         outdir.mkdir(parents=True, exist_ok=True)
         sinks = _Sinks(paths, input_path, config, force=force, spawn=spawn, connect=connect)
         try:
-            sinks.add(result, log_time_ns, map_data, obstacles)
+            sinks.add(result, prep.log_time_ns, prep.map_data, prep.occupancy, timeline=False)
             sinks.close()
         except BaseException:
             sinks.abort()
@@ -529,9 +591,11 @@ def run_replay(
     """Replan at every map update of ``log_path`` from the vehicle's pose at that time to the goal
     valid at that time (or the fixed ``start`` / ``goal``), writing every plan into the output MCAP
     at its log time and onto the rerun timeline, plus ``<stem>.replay.json`` (per-plan rows and
-    the summary). ``progress(done, total)`` is called after each plan (total None: unknown).
+    the summary). ``progress(done, total)`` is called as map updates are processed.
 
-    Updates without a pose or a goal yet are skipped; a failed plan is a step with its code.
+    Map updates: every OccupancyGrid, or every ``[replay] every_n_clouds``-th cloud / scan (and
+    the last). Updates without a pose or a goal yet are skipped; a failed plan is a step with its
+    code.
     Raises like :func:`run_plan`.
     """
     log_path = Path(log_path)
@@ -540,35 +604,39 @@ def run_replay(
     rerun = config.output.rerun if rerun is None else rerun
     timer = _Timer()
     with timer("import"):
-        _import_stages("log", config, rerun)
+        _import_stages("log", rerun, False)
     outdir = Path(outdir)
     paths = _output_paths(outdir, _stem(log_path), "log", config, rerun=rerun, png=False, replay=True)
     _check_outputs_free(paths, force)
+    with timer("read"):
+        times = _stage_update_times(log_path, config)
+        goals = [] if goal is not None else _stage_goals(log_path, config)
     outdir.mkdir(parents=True, exist_ok=True)
     sinks = _Sinks(paths, log_path, config, force=force, spawn=spawn, connect=connect)
     steps: list[ReplayStep] = []
     layout = previous = None
     try:
-        updates = _stage_log_updates(log_path, config)
-        while True:
-            with timer("map"):
-                map_data = next(updates, None)
-            if map_data is None:
-                break
-            t_ns = int(map_data.stamp_ns)
-            with timer("read"):
-                s = start if start is not None else _stage_vehicle_pose(log_path, config, at_ns=t_ns)
-                g = goal if goal is not None else _stage_last_goal(log_path, config, before_ns=t_ns)
-            if s is None or g is None:
+        for k, t_ns in enumerate(times):
+            if progress is not None and k:
+                progress(k, len(times))
+            g = goal if goal is not None else next((p for t, p in reversed(goals) if t <= t_ns), None)
+            if g is None:  # no goal yet at this time
                 continue
+            with timer("read"):
+                try:
+                    pose = start if start is not None else _stage_vehicle_pose(log_path, config, at_ns=t_ns)
+                except RunError:  # no pose yet at this time
+                    continue
+            with timer("map"):
+                map_data = _stage_log_map(log_path, config, at_ns=t_ns)
             with timer("rasterise_inflate"):
-                layout, obstacles, _, grid = _stage_hex_grids(map_data, config, layout)
+                layout, obstacles, occupancy, grid = _stage_hex_grids(map_data, config, layout)
             t0 = time.perf_counter()
-            result = _stage_plan(grid, s, g, config, obstacles)
+            result = _stage_plan(grid, pose, g, config, obstacles)
             plan_time = time.perf_counter() - t0
             _fold_plan_timing(result, timer, plan_time)
             with timer("write"):
-                sinks.add(result, t_ns, map_data, obstacles)
+                sinks.add(result, t_ns, map_data, occupancy, timeline=True)
             steps.append(
                 ReplayStep(
                     log_time_ns=t_ns,
@@ -581,8 +649,8 @@ def run_replay(
             )
             if result.ok:
                 previous = result
-            if progress is not None:
-                progress(len(steps), None)
+        if progress is not None:
+            progress(len(times), len(times))
         with timer("write"):
             sinks.close()
     except BaseException:

@@ -171,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         "primitives", help="print the motion primitive table",
         description="Print the 9 primitives of the c3 model: canonical turn triple, the paper's ID, "
         "the three Table II cost columns and, with --compute, the costs computed by hexpath's own "
-        "smoother (median curvature x r_min).",
+        "smoother (median curvature x r_min at the configured r_min / r_c) and their rank agreement "
+        "with the paper's Ribbon column.",
     )
     p.add_argument("--compute", action="store_true", help="add the costs computed by the ribbon smoother")
     _add_config_options(p)
@@ -295,13 +296,14 @@ def _replay_text(summary: dict[str, Any], outputs: dict[str, Any]) -> str:
 
 def cmd_primitives(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     config = _config(args)
-    import planner
-
-    extra = None
     if args.compute:
-        costs = planner.primitive_costs(r_min=config.vehicle.r_min, r_c=config.r_c)
-        extra = {"computed": [costs[i] for i in range(1, 10)]}
-    out.write(planner.format_primitive_table(extra))
+        from planner.primitive_costs import format_comparison_table
+
+        out.write(format_comparison_table(config.vehicle.r_min / config.r_c))
+    else:
+        from planner import format_primitive_table
+
+        out.write(format_primitive_table())
     return EXIT_OK
 
 

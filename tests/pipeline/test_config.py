@@ -72,6 +72,7 @@ def test_config_is_frozen():
         ("map.ground=hills", "map.ground"),
         ('map.cloud_topic=""', "map.cloud_topic"),
         ("map.voxel_m=-1", "map.voxel_m"),
+        ("map.voxel_m=0", "map.voxel_m"),
         ("map.height_max=0.1", "map.height_max"),
         ("map.outlier_removal=1", "map.outlier_removal"),
         ("planner.model=c4", "planner.model"),

@@ -47,7 +47,7 @@ class Recorder:
 
 def _map_data(stamp_ns: int = 5_000):
     return types.SimpleNamespace(raster=None, points=np.zeros((3, 2)), bounds=(-1.0, -2.0, 10.0, 10.0),
-                                 frame_id="map", stamp_ns=stamp_ns)
+                                 frame_id="map", stamp_ns=stamp_ns, grid=None)
 
 
 def _search(status: Status, cells) -> SearchResult:
@@ -58,39 +58,83 @@ def _search(status: Status, cells) -> SearchResult:
     return SearchResult(status, "", path, 1.0, 1.0, 0.0, 10, 0.001, "obstacle_aware", "c3")
 
 
+def _pose2d(x, y, yaw, frame="map", stamp=0):
+    return types.SimpleNamespace(x=x, y=y, yaw=yaw, frame_id=frame, stamp_ns=stamp)
+
+
 @pytest.fixture()
 def stages(monkeypatch, tmp_path):
-    """Fake stage modules; ``stages.plan_results`` is the queue of results the planner returns."""
+    """Fake stage modules with the real ones' call shapes; ``stages.plan_results`` is the queue of
+    results the planner returns, ``stages.messages`` what the fake log reader holds."""
     rec = Recorder()
-    ns = types.SimpleNamespace(rec=rec, plan_results=[], pose=Pose(1.0, 2.0, 0.5), goal=Pose(8.0, 2.0, None),
-                               updates=[_map_data(100), _map_data(200), _map_data(300)])
+    ns = types.SimpleNamespace(rec=rec, plan_results=[], pose=_pose2d(1.0, 2.0, 0.5), goal=_pose2d(8.0, 2.0, 0.0),
+                               messages={"/points": [100, 200, 300], "/goal_pose": [50]}, map_grid=None)
 
     def log(name):
         def f(*args, **kwargs):
             rec.calls.append((name, args, kwargs))
         return f
 
+    errors = sys.modules["pipeline.errors"]
     mapping = types.ModuleType("pipeline.mapping")
+    mapping.CloudConfig = lambda **kw: types.SimpleNamespace(**kw)
 
     def build_map_from_log(path, **kw):
         log("build_map_from_log")(path, **kw)
-        return _map_data()
+        return _map_data(kw["at_time_ns"] if kw["at_time_ns"] is not None else 5_000)
 
-    def vehicle_pose(path, **kw):
-        log("vehicle_pose")(path, **kw)
+    def load_map(path, **kw):
+        log("load_map")(path, **kw)
+        if ns.map_grid is not None:
+            return types.SimpleNamespace(raster=None, points=None, grid=ns.map_grid, bounds=(0, 0, 1, 1),
+                                         frame_id="map", stamp_ns=None)
+        return _map_data(None)
+
+    def vehicle_pose(path, time_ns=None, **kw):
+        log("vehicle_pose")(path, time_ns, **kw)
+        if ns.pose is None:
+            raise errors.TransformNotFound("map", "base_link", time_ns, "no such frame")
         return ns.pose
 
-    def last_goal(path, **kw):
-        log("last_goal")(path, **kw)
+    def last_goal(path, topic=None):
+        log("last_goal")(path, topic)
         return ns.goal
 
-    def map_updates(path, **kw):
-        log("map_updates")(path, **kw)
-        return iter(ns.updates)
-
-    mapping.build_map_from_log, mapping.vehicle_pose, mapping.last_goal = build_map_from_log, vehicle_pose, last_goal
-    mapping.map_updates = map_updates
+    mapping.build_map_from_log, mapping.load_map = build_map_from_log, load_map
+    mapping.vehicle_pose, mapping.last_goal = vehicle_pose, last_goal
     monkeypatch.setitem(sys.modules, "pipeline.mapping", mapping)
+
+    class LogReader:
+        def __init__(self, path):
+            self.path = path
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return None
+
+        def topics(self):
+            return [types.SimpleNamespace(topic=t, msgtype="x", count=len(v)) for t, v in ns.messages.items()]
+
+        def find_topics(self, kind):
+            wanted = {"pointcloud": "/points", "map": "/map", "scan": "/scan"}[kind]
+            return [t for t in self.topics() if t.topic == wanted]
+
+        def find_topic(self, kind, requested=None):
+            return requested or self.find_topics(kind)[0].topic
+
+        def messages(self, topics):
+            (topic,) = topics
+            for t in ns.messages[topic]:
+                yield types.SimpleNamespace(topic=topic, log_time_ns=t, msg=ns.goal if topic == "/goal_pose" else None)
+
+    sources = types.ModuleType("pipeline.sources")
+    sources.LogReader = LogReader
+    monkeypatch.setitem(sys.modules, "pipeline.sources", sources)
+    messages = types.ModuleType("pipeline.messages")
+    messages.decode_pose_stamped = lambda msg: msg
+    monkeypatch.setitem(sys.modules, "pipeline.messages", messages)
 
     class FakeObstacles:
         @classmethod
@@ -127,7 +171,7 @@ def stages(monkeypatch, tmp_path):
             smooth = SmoothPath(np.array([[0, 0, 0, 0, 2.0]]), s, s, s * 0, s * 0, s * 0)
         return PlanResult(status, "fake" if status is Status.OK else f"{status.value} happened", grid,
                           Endpoint((0, 0)), Endpoint((2, 0)), _search(status, cells), smooth, None, 5.0,
-                          timing={"search": 0.25, "smooth": 0.125})
+                          timing={"search": 0.25, "smooth": 0.125, "certify": 0.0625, "total": 0.5})
 
     monkeypatch.setattr(planner, "plan", plan, raising=False)
 
@@ -147,41 +191,40 @@ def stages(monkeypatch, tmp_path):
         kind = ""
 
         def __init__(self, path, *args, **kwargs):
-            self.path = Path(path)
+            self.path = None if path is None else Path(path)
             log(f"{self.kind}.open")(path, *args, **kwargs)
 
         def close(self):
             log(f"{self.kind}.close")()
-            self.path.write_bytes(b"x")
+            if self.path is not None:
+                self.path.write_bytes(b"x")
 
         def abort(self):
             log(f"{self.kind}.abort")()
 
+        def add_plan(self, result, log_time_ns, **kw):
+            log(f"{self.kind}.add_plan")(result, log_time_ns, **kw)
+
     class MCAPOutput(Sink):
         kind = "mcap"
-
-        def add_plan(self, result, log_time_ns):
-            log("mcap.add_plan")(result, log_time_ns)
 
     class RerunOutput(Sink):
         kind = "rerun"
 
-        def log_plan(self, result, **kw):
-            log("rerun.log_plan")(result, **kw)
-
-    for name, attr, cls in (("pipeline.mcap_output", "MCAPOutput", MCAPOutput),
-                            ("pipeline.rerun_output", "RerunOutput", RerunOutput)):
-        m = types.ModuleType(name)
-        setattr(m, attr, cls)
-        monkeypatch.setitem(sys.modules, name, m)
+    mcap_output = types.ModuleType("pipeline.mcap_output")
+    mcap_output.MCAPOutput = MCAPOutput
+    monkeypatch.setitem(sys.modules, "pipeline.mcap_output", mcap_output)
+    rerun_output = types.ModuleType("pipeline.rerun_output")
+    rerun_output.open_rerun_output = RerunOutput
+    monkeypatch.setitem(sys.modules, "pipeline.rerun_output", rerun_output)
 
     render = types.ModuleType("pipeline.render")
 
-    def render_png(path, result, **kw):
-        log("render_png")(path, result, **kw)
+    def write_plan_png(path, result, **kw):
+        log("write_plan_png")(path, result, **kw)
         Path(path).write_bytes(b"png")
 
-    render.render_png = render_png
+    render.write_plan_png = write_plan_png
     monkeypatch.setitem(sys.modules, "pipeline.render", render)
 
     atomic = types.ModuleType("pipeline.atomic")
@@ -209,11 +252,22 @@ def test_plan_on_a_log_calls_the_stages_in_order(stages, log_file, tmp_path):
     names = stages.rec.names()
     assert names == [
         "vehicle_pose", "last_goal", "build_map_from_log", "from_points", "rasterize", "inflate", "plan",
-        "mcap.open", "rerun.open", "mcap.add_plan", "rerun.log_plan", "mcap.close", "rerun.close",
+        "mcap.open", "rerun.open", "mcap.add_plan", "rerun.add_plan", "mcap.close", "rerun.close",
         "write_plan_json",
     ]
+    # the config's map settings reach the ingestion
+    build = stages.rec.kwargs("build_map_from_log")
+    assert build["frame"] == "map" and build["at_time_ns"] is None
+    assert (build["map_topic"], build["cloud_topic"], build["scan_topic"]) == (None, None, None)
+    assert vars(build["config"]) == {"voxel_m": 0.05, "height_band_m": (0.2, 2.0), "remove_ground": True,
+                                     "outlier_neighbours": 0}
+    assert stages.rec.kwargs("vehicle_pose") == {"base_frame": "base_link", "frame": "map"}
+    # one static rerun plan with the occupancy grid and the obstacle points
+    rerun_call = next(c for c in stages.rec.calls if c[0] == "rerun.add_plan")
+    assert rerun_call[1][1] is None and rerun_call[2]["occupancy"] is not None
+    assert rerun_call[2]["points"] is not None and rerun_call[2]["raster"] is None
     kw = stages.rec.kwargs("plan")
-    assert kw["r_min"] == 5.0 and kw["start_yaw"] == 0.5 and kw["goal_yaw"] is None
+    assert kw["r_min"] == 5.0 and kw["start_yaw"] == 0.5 and kw["goal_yaw"] == 0.0
     assert kw["sample_spacing"] == pytest.approx(5 / 3.329 / 4)
     assert kw["cost_table"] == "curvature_penalty" and kw["footprint_radius"] == 1.0 and kw["trace"] is True
     assert stages.rec.kwargs("inflate")["radius_m"] == 1.0
@@ -226,9 +280,10 @@ def test_plan_on_a_log_calls_the_stages_in_order(stages, log_file, tmp_path):
         "plan_json": out / "drive.plan.json", "mcap": out / "drive.hexpath.mcap", "rrd": out / "drive.rrd",
     }
     assert all(p.exists() for p in outcome.outputs.values())
-    # every stage is timed; the planner's own search / smooth times are taken over
+    # every stage is timed; the planner's own search / smooth / certify times are taken over
     assert list(outcome.timing)[:7] == list(runner.STAGES)
     assert outcome.timing["search"] == 0.25 and outcome.timing["smooth"] == 0.125
+    assert outcome.timing["certify"] == 0.0625 and "plan_total" not in outcome.timing
     assert outcome.timing["total"] == pytest.approx(sum(v for k, v in outcome.timing.items() if k != "total"))
     assert outcome.result.timing == outcome.timing
     # the resolved config is recorded
@@ -249,24 +304,32 @@ def test_given_start_and_goal_skip_the_log_lookups(stages, log_file, tmp_path):
     assert outcome.outputs["png"].exists()
 
 
-def test_no_pose_and_no_goal_are_input_errors(stages, log_file, tmp_path):
+def test_no_pose_and_no_goal_are_input_errors(stages, log_file, tmp_path, monkeypatch):
     stages.pose = None
-    with pytest.raises(RunError, match="no map -> base_link transform") as info:
+    with pytest.raises(RunError, match="no transform 'base_link' -> 'map'.*; give --start or --start-cell") as info:
         run_plan(log_file, Config(), outdir=tmp_path / "o")
     assert info.value.code is Status.NO_POSE
-    stages.pose, stages.goal = Pose(0, 0), None
-    with pytest.raises(RunError, match="/goal_pose") as info:
+    stages.pose, stages.goal = _pose2d(0, 0, 0), None
+    with pytest.raises(RunError, match="no goal message on /goal_pose; give --goal") as info:
         run_plan(log_file, Config(), outdir=tmp_path / "o")
     assert info.value.code is Status.NO_GOAL and exit_status(info.value.code) == 2
+    stages.goal = _pose2d(1, 1, 0, frame="odom")
+    with pytest.raises(RunError, match="in frame 'odom', not 'map'") as info:
+        run_plan(log_file, Config(), outdir=tmp_path / "o")
+
+    def missing_topic(path, topic=None):
+        raise sys.modules["pipeline.errors"].TopicNotFound(topic, [("/tf", "tf2_msgs/msg/TFMessage")])
+
+    monkeypatch.setattr(sys.modules["pipeline.mapping"], "last_goal", missing_topic)
+    with pytest.raises(RunError, match="no goal message on /goal_pose") as info:
+        run_plan(log_file, Config(), outdir=tmp_path / "o")
+    assert info.value.code is Status.NO_GOAL
 
 
-def test_map_file_needs_start_and_goal(stages, tmp_path, monkeypatch):
+def test_map_file_needs_start_and_goal(stages, tmp_path):
     f = tmp_path / "room.hexmap"
     f.write_text("unused")
-    grid = HexGrid(Layout(1.0), 0, 0, np.full((3, 3), CellState.FREE, np.uint8))
-    maps = types.ModuleType("pipeline.maps")
-    maps.load_map = lambda path, **kw: grid
-    monkeypatch.setitem(sys.modules, "pipeline.maps", maps)
+    stages.map_grid = HexGrid(Layout(1.0), 0, 0, np.full((3, 3), CellState.FREE, np.uint8))
     with pytest.raises(RunError, match="--start") as info:
         run_plan(f, Config(), outdir=None)
     assert info.value.code is Status.INVALID_INPUT
@@ -274,7 +337,17 @@ def test_map_file_needs_start_and_goal(stages, tmp_path, monkeypatch):
     # a .hexmap is planned as given: no rasterisation or inflation, no obstacles for the certificate
     assert "inflate" not in stages.rec.names() and outcome.outputs == {}
     assert stages.rec.kwargs("plan")["obstacles"] is None and stages.rec.kwargs("plan")["footprint_radius"] is None
+    assert stages.rec.calls[0][0] == "load_map"
 
+
+def test_map_yaml_is_rasterised_and_png_rendered(stages, tmp_path):
+    f = tmp_path / "office.yaml"
+    f.write_text("unused")
+    outcome = run_plan(f, Config(), start=Pose(0.0, 0.0), goal=Pose(1.0, 1.0), outdir=tmp_path / "o", png=True)
+    names = stages.rec.names()
+    assert "inflate" in names and "mcap.open" not in names  # no output MCAP without an input log
+    assert set(outcome.outputs) == {"plan_json", "rrd", "png"}
+    assert stages.rec.kwargs("write_plan_png")["points"] is not None
 
 def test_failed_plan_is_written_and_exit_status_1(stages, log_file, tmp_path):
     stages.plan_results = [(Status.START_OCCUPIED, None)]
@@ -329,36 +402,61 @@ def test_exit_status_mapping():
 
 
 def test_replay_plans_at_every_update(stages, log_file, tmp_path):
-    # second plan continues the first route from its next cell, the third takes another route
-    stages.plan_results = [
-        (Status.OK, [(0, 0), (1, 0), (2, 0)]),
-        (Status.OK, [(1, 0), (2, 0)]),
-        (Status.NO_VALID_PATH, None),
-    ]
-    stages.updates.append(_map_data(400))
-    stages.plan_results.append((Status.OK, [(1, 0), (1, 1), (2, 0)]))
+    # 11 clouds at 100..1100 ns: with every_n_clouds = 3 the updates are clouds 3, 6, 9 and the last
+    stages.messages["/points"] = [100 * k for k in range(1, 12)]
+    stages.messages["/goal_pose"] = [350]  # no goal before it: the first update (300) is skipped
+    stages.plan_results = [(Status.OK, [(0, 0), (1, 0), (2, 0)]), (Status.NO_VALID_PATH, None)]
     seen = []
-    outcome = run_replay(log_file, Config(), outdir=tmp_path / "o", progress=lambda d, t: seen.append(d))
-    assert [s.log_time_ns for s in outcome.steps] == [100, 200, 300, 400]
-    assert [s.route_changed for s in outcome.steps] == [False, False, False, True]
-    assert seen == [1, 2, 3, 4]
-    poses = [c[2]["at_ns"] for c in stages.rec.calls if c[0] == "vehicle_pose"]
-    assert poses == [100, 200, 300, 400]
-    assert [c[1][1] for c in stages.rec.calls if c[0] == "mcap.add_plan"] == [100, 200, 300, 400]
+    outcome = run_replay(log_file, Config().with_overrides(["replay.every_n_clouds=3"]), outdir=tmp_path / "o",
+                         progress=lambda d, t: seen.append((d, t)))
+    times = [600, 900, 1100]
+    assert [s.log_time_ns for s in outcome.steps] == times
+    assert [s.status for s in outcome.steps] == [Status.OK, Status.NO_VALID_PATH, Status.OK]
+    assert seen == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    assert [c[1][1] for c in stages.rec.calls if c[0] == "vehicle_pose"] == times
+    assert [c[2]["at_time_ns"] for c in stages.rec.calls if c[0] == "build_map_from_log"] == times
+    assert [c[1][1] for c in stages.rec.calls if c[0] == "mcap.add_plan"] == times
+    assert [c[1][1] for c in stages.rec.calls if c[0] == "rerun.add_plan"] == times  # on the timeline
     # one layout for the whole replay, so cells stay comparable
     layouts = {id(c[1][1]) for c in stages.rec.calls if c[0] == "rasterize"}
     assert len(layouts) == 1
-    assert stages.rec.kwargs("map_updates")["every_n_clouds"] == 5
     summary = outcome.summary()
-    assert summary["plans"] == 4 and summary["ok"] == 3 and summary["failures"] == {"NO_VALID_PATH": 1}
-    assert summary["route_changes"] == 1 and summary["plan_time_s"]["p50"] is not None
+    assert summary["plans"] == 3 and summary["ok"] == 2 and summary["failures"] == {"NO_VALID_PATH": 1}
+    assert summary["route_changes"] == 0 and summary["plan_time_s"]["p50"] is not None
     assert outcome.exit_status == 0
     report = json.loads(outcome.outputs["replay_json"].read_text())
-    assert report["summary"] == json.loads(json.dumps(summary)) and len(report["steps"]) == 4
+    assert report["summary"] == json.loads(json.dumps(summary)) and len(report["steps"]) == 3
+
+
+def test_replay_counts_route_changes(stages, log_file, tmp_path):
+    stages.messages["/points"] = [100, 200, 300, 400]
+    stages.plan_results = [
+        (Status.OK, [(0, 0), (1, 0), (2, 0)]),
+        (Status.OK, [(1, 0), (2, 0)]),  # the rest of the previous route
+        (Status.NO_VALID_PATH, None),
+        (Status.OK, [(1, 0), (1, 1), (2, 0)]),  # another route
+    ]
+    outcome = run_replay(log_file, Config().with_overrides(["replay.every_n_clouds=1"]), outdir=tmp_path / "o",
+                         rerun=False)
+    assert [s.route_changed for s in outcome.steps] == [False, False, False, True]
+    assert outcome.summary()["route_changes"] == 1
+
+
+def test_replay_on_occupancy_grids_plans_at_every_map(stages, log_file, tmp_path):
+    stages.messages = {"/map": [10, 20, 30], "/goal_pose": [5]}
+    outcome = run_replay(log_file, Config(), outdir=tmp_path / "o", rerun=False)
+    assert [s.log_time_ns for s in outcome.steps] == [10, 20, 30]
+
+
+def test_replay_with_fixed_goal_and_start(stages, log_file, tmp_path):
+    stages.messages = {"/points": [100, 200], "/goal_pose": []}
+    outcome = run_replay(log_file, Config().with_overrides(["replay.every_n_clouds=1"]), outdir=tmp_path / "o",
+                         start=Pose(0.0, 0.0), goal=Pose(5.0, 5.0), rerun=False)
+    assert len(outcome.steps) == 2 and "vehicle_pose" not in stages.rec.names()
 
 
 def test_replay_skips_updates_before_the_goal_and_reports_nothing_to_plan(stages, log_file, tmp_path):
-    stages.goal = None
+    stages.messages["/goal_pose"] = [10_000]  # after the last update
     outcome = run_replay(log_file, Config(), outdir=tmp_path / "o", rerun=False)
     assert outcome.steps == () and outcome.exit_status == 2
     assert outcome.summary()["plan_time_s"] == {"p50": None, "p90": None, "max": None}

@@ -250,19 +250,21 @@ def test_replay_with_no_success_exits_1(fake_replay, capsys):
     assert _one_error_line(capsys.readouterr().err) == "hexpath: error: NO_MAP: no map update to plan on"
 
 
-def test_primitives_uses_the_planner_table(monkeypatch, capsys):
+def test_primitives_uses_the_planner_tables(monkeypatch, capsys):
     seen = {}
 
     def table(extra=None):
         seen["extra"] = extra
         return "ID  turns\n"
 
+    costs = types.ModuleType("planner.primitive_costs")
+    costs.format_comparison_table = lambda ratio: f"computed at {ratio:.3f}\n"
     monkeypatch.setattr(planner, "format_primitive_table", table, raising=False)
-    monkeypatch.setattr(planner, "primitive_costs", lambda r_min, r_c: {i: i / 10 for i in range(1, 10)}, raising=False)
+    monkeypatch.setitem(__import__("sys").modules, "planner.primitive_costs", costs)
     assert main(["primitives"]) == 0
     assert capsys.readouterr().out == "ID  turns\n" and seen["extra"] is None
-    assert main(["primitives", "--compute"]) == 0
-    assert seen["extra"] == {"computed": [i / 10 for i in range(1, 10)]}
+    assert main(["primitives", "--compute", "--set", "grid.r_c=2"]) == 0
+    assert capsys.readouterr().out == "computed at 2.500\n"
 
 
 # ---- progress bar
