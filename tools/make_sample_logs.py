@@ -241,11 +241,11 @@ def yard() -> Scene:
         boxes=tuple(boxes),
         extent=(-5.0, -5.0, 53.0, 45.0),
         start=(4.0, 8.0, 0.0),
-        drive=(Segment(18.0), Segment(8 * math.radians(80), 1 / 8), Segment(10.0)),
+        drive=(Segment(18.0), Segment(8 * math.radians(70), 1 / 8), Segment(10.0)),
         speed=2.5,
-        provisional_goal=(30.0, 34.0, math.radians(80)),
-        # left turn by 100 deg (r 6 m) to face west, west 12 m
-        route=(Segment(6 * math.radians(100), 1 / 6), Segment(12.0)),
+        provisional_goal=(30.0, 34.0, math.radians(70)),
+        # left turn by 110 deg (r 6 m) to face west, west 12 m
+        route=(Segment(6 * math.radians(110), 1 / 6), Segment(12.0)),
         seed=3,
         occupancy_map=True,
     )

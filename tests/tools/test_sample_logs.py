@@ -23,7 +23,7 @@ NAMES = list(gen.SCENES)
 EXPECTED = {
     "parking_lot": {"/tf_static": 1, "/tf": 161, "/odom": 161, "/goal_pose": 2, "/points": 16},
     "warehouse": {"/tf_static": 1, "/tf": 161, "/odom": 161, "/goal_pose": 2, "/points": 16},
-    "slam_map": {"/tf_static": 1, "/tf": 315, "/odom": 315, "/goal_pose": 2, "/map": 16},
+    "slam_map": {"/tf_static": 1, "/tf": 304, "/odom": 304, "/goal_pose": 2, "/map": 16},
 }
 TYPES = {
     "/tf_static": "tf2_msgs/msg/TFMessage", "/tf": "tf2_msgs/msg/TFMessage", "/odom": "nav_msgs/msg/Odometry",
