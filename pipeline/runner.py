@@ -6,9 +6,10 @@ the notebook entry point (``pipeline.run(...)``) returning the same :class:`Plan
 writes. Stage modules are imported inside the functions, so importing this module is cheap and
 the first stage timed ("import") shows what loading numba / open3d / rerun costs.
 
-The calls into the ingestion, rasterisation, planner and output stages are collected in the
-small ``_stage_*`` functions below, one per announced API, so that each contract lives in one
-place.
+The calls into the ingestion (pipeline.mapping, pipeline.sources), rasterisation (hexgrid),
+planner (planner.plan) and output stages (pipeline.plan_json, mcap_output, rerun_output, render)
+are collected in the small ``_stage_*`` functions and ``_Sinks`` below, so that each contract
+lives in one place.
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ import math
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from planner.results import Endpoint, PlanResult, Pose, Status
 
@@ -46,7 +47,7 @@ STAGES = ("import", "read", "map", "rasterise_inflate", "search", "smooth", "wri
 #: Statuses that mean the input (not the planning problem) is unusable: exit status 2.
 _INPUT_FAILURES = {Status.INVALID_INPUT, Status.NO_MAP, Status.NO_POSE, Status.NO_GOAL}
 
-InputKind = str  # "log" | "map_yaml" | "hexmap" | "cloud"
+InputKind = Literal["log", "map_yaml", "hexmap", "cloud"]
 _MAP_SUFFIXES = {".yaml": "map_yaml", ".yml": "map_yaml", ".hexmap": "hexmap", ".pcd": "cloud", ".ply": "cloud"}
 _LOG_SUFFIXES = (".mcap", ".db3", ".bag")
 

@@ -36,10 +36,6 @@ def _yaw(q) -> float:
     return 2 * math.atan2(q.z, q.w)
 
 
-def _compose(a, b):
-    return gen.compose(a, b)
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_mcap_reader_sees_the_expected_topics(name):
     path = SAMPLES / f"{name}.mcap"
@@ -75,8 +71,8 @@ def test_rosbags_reads_consistent_content(name):
     mo, ob = by_topic["/tf"][-1][1].transforms
     assert (mo.header.frame_id, mo.child_frame_id, ob.header.frame_id, ob.child_frame_id) == (
         "map", "odom", "odom", "base_link")
-    pose = _compose((mo.transform.translation.x, mo.transform.translation.y, _yaw(mo.transform.rotation)),
-                    (ob.transform.translation.x, ob.transform.translation.y, _yaw(ob.transform.rotation)))
+    pose = gen.compose((mo.transform.translation.x, mo.transform.translation.y, _yaw(mo.transform.rotation)),
+                       (ob.transform.translation.x, ob.transform.translation.y, _yaw(ob.transform.rotation)))
     np.testing.assert_allclose(pose, scene.final_pose, atol=1e-9)
     # /odom agrees with odom -> base_link
     t_last, odom = by_topic["/odom"][-1]
