@@ -127,7 +127,8 @@ def _add_run_options(p: argparse.ArgumentParser, *, plan: bool) -> None:
     out.add_argument("--force", action="store_true", help="overwrite existing outputs")
     viewer = out.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
-    viewer.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer at ADDR")
+    viewer.add_argument("--connect", metavar="ADDR",
+                        help="also stream to a running rerun viewer at ADDR (e.g. rerun+http://127.0.0.1:9876/proxy)")
 
 
 def build_parser() -> argparse.ArgumentParser:
