@@ -2,12 +2,15 @@
 
 Needs the ingestion, rasterisation, planner and output modules; skipped (with the reason) until
 they are all importable. Checks exit statuses and error lines, certified paths on every sample
-log, the outputs written, reproducible plan JSON for identical input, and a replay.
+log against readable golden summaries (``golden/<log>.summary``; regenerate them with
+``HEXPATH_REGEN_GOLDEN=1``), the outputs written, reproducible plan JSON for identical input, and
+a replay.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -15,6 +18,7 @@ import pytest
 from tools.cli import main
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
+GOLDEN = Path(__file__).resolve().parent / "golden"
 
 for _module in ("pipeline.mapping", "pipeline.plan_json", "pipeline.mcap_output", "pipeline.rerun_output",
                 "pipeline.render"):
@@ -22,6 +26,21 @@ for _module in ("pipeline.mapping", "pipeline.plan_json", "pipeline.mcap_output"
 _planner = pytest.importorskip("planner")
 if not hasattr(_planner, "plan"):
     pytest.skip("planner.plan is not merged yet", allow_module_level=True)
+
+
+def _summary(doc: dict) -> str:
+    """The readable golden summary of a plan JSON document."""
+    cert = doc["certificate"] or {}
+    lines = [
+        f"status: {doc['status']}",
+        f"cells: {len(doc['grid_path'] or [])}",
+        f"turns: {' '.join(str(t) for t in doc['turns'] or [])}",
+        f"length_m: {cert.get('length', 0.0):.2f}",
+        f"max_abs_kappa: {cert.get('max_abs_kappa', 0.0):.4f} (limit {cert.get('kappa_limit', 0.0):.4f})",
+        f"min_clearance_m: {cert.get('min_clearance') or 0.0:.2f} (footprint {cert.get('footprint_radius') or 0.0:.2f})",
+        f"certificate: {'ok' if cert.get('ok') else 'FAILED ' + '; '.join(cert.get('reasons', []))}",
+    ]
+    return "\n".join(lines) + "\n"
 
 
 def _plan(tmp_path: Path, name: str, *extra: str) -> tuple[int, dict | None, str]:
@@ -43,6 +62,11 @@ def test_every_sample_log_gives_a_certified_path(tmp_path, capsys, name):
     assert doc["config"]["vehicle"]["r_min"] == 5.0 and doc["config"]["grid"]["r_c"] == pytest.approx(5 / 3.329)
     assert set(doc["timing"]) >= {"import", "read", "map", "rasterise_inflate", "search", "smooth", "write", "total"}
     assert (Path(out) / f"{name}.hexpath.mcap").exists() and not (Path(out) / f"{name}.rrd").exists()
+    golden = GOLDEN / f"{name}.summary"
+    if os.environ.get("HEXPATH_REGEN_GOLDEN") == "1":
+        golden.parent.mkdir(exist_ok=True)
+        golden.write_text(_summary(doc))
+    assert _summary(doc) == golden.read_text(), f"{name}: plan differs from {golden} (HEXPATH_REGEN_GOLDEN=1 rewrites it)"
 
 
 @pytest.mark.slow
