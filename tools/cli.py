@@ -276,8 +276,10 @@ def cmd_replay(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.verbose:
         _print_timing(outcome.timing, err)
     if outcome.exit_status != EXIT_OK:
-        code = "NO_MAP" if not outcome.steps else "NO_VALID_PATH"
-        _error(err, code, "no map update to plan on" if not outcome.steps else f"none of {len(outcome.steps)} plans succeeded")
+        if outcome.steps:
+            _error(err, "NO_VALID_PATH", f"none of {len(outcome.steps)} plans succeeded")
+        else:
+            _error(err, "NO_MAP", "no map update to plan on (none with a recorded pose and goal before it)")
     return outcome.exit_status
 
 

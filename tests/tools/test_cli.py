@@ -247,7 +247,7 @@ def test_replay_with_no_success_exits_1(fake_replay, capsys):
     assert _one_error_line(capsys.readouterr().err) == "hexpath: error: NO_VALID_PATH: none of 1 plans succeeded"
     fake_replay["steps"] = ()
     assert main(["replay", "drive.mcap"]) == 2
-    assert _one_error_line(capsys.readouterr().err) == "hexpath: error: NO_MAP: no map update to plan on"
+    assert _one_error_line(capsys.readouterr().err) == "hexpath: error: NO_MAP: no map update to plan on (none with a recorded pose and goal before it)"
 
 
 def test_primitives_uses_the_planner_tables(monkeypatch, capsys):
