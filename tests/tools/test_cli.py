@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import math
+import sys
 import tomllib
 import types
 
@@ -138,7 +140,7 @@ def fake_run(monkeypatch, tmp_path):
     monkeypatch.setattr(runner, "run_plan", run_plan)
     plan_json = types.ModuleType("pipeline.plan_json")
     plan_json.format_plan_json = lambda doc: '{"schema": "hexpath.plan/1"}\n'
-    monkeypatch.setitem(__import__("sys").modules, "pipeline.plan_json", plan_json)
+    monkeypatch.setitem(sys.modules, "pipeline.plan_json", plan_json)
     return calls
 
 
@@ -237,7 +239,7 @@ def test_replay_prints_a_summary(fake_replay, capsys):
     assert "\rreplay 3 done" in captured.err  # the forced progress bar
     assert main(["replay", "drive.mcap", "--json"]) == 0
     captured = capsys.readouterr()
-    assert __import__("json").loads(captured.out)["failures"] == {"NO_VALID_PATH": 1}
+    assert json.loads(captured.out)["failures"] == {"NO_VALID_PATH": 1}
     assert captured.err == ""  # stderr of capsys is not a terminal: no bar
 
 
@@ -260,7 +262,7 @@ def test_primitives_uses_the_planner_tables(monkeypatch, capsys):
     costs = types.ModuleType("planner.primitive_costs")
     costs.format_comparison_table = lambda ratio: f"computed at {ratio:.3f}\n"
     monkeypatch.setattr(planner, "format_primitive_table", table, raising=False)
-    monkeypatch.setitem(__import__("sys").modules, "planner.primitive_costs", costs)
+    monkeypatch.setitem(sys.modules, "planner.primitive_costs", costs)
     assert main(["primitives"]) == 0
     assert capsys.readouterr().out == "ID  turns\n" and seen["extra"] is None
     assert main(["primitives", "--compute", "--set", "grid.r_c=2"]) == 0
@@ -308,7 +310,6 @@ def test_progress_bar_unknown_total_and_disabled():
 
 def test_help_imports_no_heavy_module():
     import subprocess
-    import sys
 
     code = ("import sys; from tools.cli import main; main(['plan', '--help']); "
             "heavy = [m for m in ('open3d', 'rerun', 'numba', 'mcap', 'rosbags') if m in sys.modules]; "
