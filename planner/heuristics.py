@@ -1,0 +1,64 @@
+"""A* heuristics as one value per padded flat cell (design.md section 4).
+
+Both are admissible and consistent for the cost ``sum(w_n + w_kappa * kappa)``: every step costs at
+least ``w_n`` and moves the centre by exactly ``2 r_c``, so a lower bound on the remaining number
+of steps, times ``w_n``, changes by at most ``w_n`` per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hexgrid import CellState, HexGrid
+
+from .search_kernel import fill_euclidean, fill_obstacle_aware
+
+HEURISTICS: tuple[str, ...] = ("euclidean", "obstacle_aware")
+
+
+def euclidean(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarray:
+    """The paper's heuristic: ``w_n`` x centre distance to the goal in units of ``2 r_c``.
+
+    Returns float64 (P,) over the padded flat view (P = (height + 2) * (width + 2)), ``inf`` on
+    cells that are not free (never entered); the layout's rotation does not change lengths, so
+    it is computed in axial units.
+    """
+    out = np.empty((grid.height + 2) * grid.padded_width, dtype=np.float64)
+    fill_heuristic("euclidean", out, np.empty(0, np.int64), None, grid, goal, w_n)
+    return out
+
+
+def obstacle_aware(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarray:
+    """``w_n`` x unconstrained hex shortest-path length (steps through free cells) to the goal,
+    at least the euclidean value; ``inf`` where the goal cannot be reached at all, which lets the
+    search prune those cells. Returns float64 (P,) over the padded flat view."""
+    n = (grid.height + 2) * grid.padded_width
+    out = np.empty(n, dtype=np.float64)
+    fill_heuristic("obstacle_aware", out, np.empty(n, np.int64), None, grid, goal, w_n)
+    return out
+
+
+def fill_heuristic(
+    name: str,
+    out: np.ndarray,
+    queue: np.ndarray,
+    free: np.ndarray | None,
+    grid: HexGrid,
+    goal: tuple[int, int],
+    w_n: float,
+) -> None:
+    """Write the named heuristic into ``out`` (P,) float64, reusing caller buffers: ``queue`` (P,)
+    int64 scratch (obstacle_aware only), ``free`` the padded free mask (computed when None).
+    Raises ValueError for an unknown name."""
+    gq, gr = int(goal[0]), int(goal[1])
+    if free is None:
+        free = grid.padded_states() == CellState.FREE
+    if name == "euclidean":
+        fill_euclidean(out, free, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
+    elif name == "obstacle_aware":
+        goal_flat = int(grid.flat_index(np.array([goal]))[0])
+        fill_obstacle_aware(
+            out, queue, free, grid.neighbour_offsets(), goal_flat, grid.width, grid.q0, grid.r0, gq, gr, float(w_n)
+        )
+    else:
+        raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")

@@ -1,0 +1,314 @@
+"""The numba A* kernel over flat arrays (house-style principle 7: the kernel owns arithmetic only).
+
+A lifted state is ``(flat_cell, a)``: flat_cell in the grid's padded view, ``a`` the automaton
+state of the motion model (A states). Per-state data lives in a *pool* of blocks of A entries,
+one block per cell the search has touched: ``cell_block[flat_cell]`` is the block (-1 = none yet),
+``block_cell[block]`` its cell, and the pool index of a state is ``block * A + a``. Blocks are
+handed out in the order cells are reached, so memory is proportional to the explored region (not
+to cells x A) and stays dense, which avoids page-fault storms on large maps. Per pool entry the
+caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
+FLAG_* below, zero-initialised).
+
+The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
+h) first and everything is deterministic. The kernel is resumable: it returns after
+``budget`` expansions, or when the heap or the pool might overflow, with all its state in the
+caller's arrays, so Python can check the clock and grow arrays between calls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+FLAG_UNSEEN = 0
+FLAG_OPEN = 1
+FLAG_CLOSED = 2
+FLAG_DEAD = 3  # closed, and no admissible step to a free cell from it
+FLAG_FORBIDDEN = 4  # never used (set by the caller before the search)
+
+STATUS_FOUND = 0
+STATUS_EXHAUSTED = 1  # open list empty: no path
+STATUS_BUDGET = 2  # expansion budget of this call used up; call again
+STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
+
+# counters[]: heap size, expansions, goal pool index, blocks in use, stack size
+C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
+N_COUNTERS = 5
+
+
+@njit(cache=True, inline="always")
+def _before(f1, h1, f2, h2):
+    return f1 < f2 or (f1 == f2 and h1 < h2)
+
+
+@njit(cache=True)
+def heap_push(hk, hn, size, f, h, node):
+    """Insert key (f, h) -> node into the heap of ``size`` entries; returns the new size.
+    ``hk`` (C, 2) float64 keys (interleaved, one cache line per comparison), ``hn`` (C,) nodes."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if not _before(f, h, hk[p, 0], hk[p, 1]):
+            break
+        hk[i, 0] = hk[p, 0]
+        hk[i, 1] = hk[p, 1]
+        hn[i] = hn[p]
+        i = p
+    hk[i, 0] = f
+    hk[i, 1] = h
+    hn[i] = node
+    return size + 1
+
+
+@njit(cache=True)
+def heap_pop(hk, hn, size):
+    """Remove the minimum; returns (node, new size). ``size`` must be > 0."""
+    node = hn[0]
+    size -= 1
+    if size > 0:
+        f = hk[size, 0]
+        h = hk[size, 1]
+        n = hn[size]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            right = child + 1
+            if right < size and _before(hk[right, 0], hk[right, 1], hk[child, 0], hk[child, 1]):
+                child = right
+            if not _before(hk[child, 0], hk[child, 1], f, h):
+                break
+            hk[i, 0] = hk[child, 0]
+            hk[i, 1] = hk[child, 1]
+            hn[i] = hn[child]
+            i = child
+        hk[i, 0] = f
+        hk[i, 1] = h
+        hn[i] = n
+    return node, size
+
+
+@njit(cache=True)
+def astar_kernel(
+    offsets,
+    next_state,
+    step_cost,
+    last_direction,
+    h,
+    goal_flat,
+    goal_direction,
+    cell_block,
+    block_cell,
+    g,
+    parent,
+    flags,
+    hk,
+    hn,
+    stack,
+    f_current,
+    counters,
+    budget,
+):
+    """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
+
+    offsets (6,) int64 flat neighbour offsets; next_state (A, 6) int32; step_cost (A, 6) float64
+    = w_n + w_kappa * step_kappa; last_direction (A,) int32; h (P,) float64 heuristic per padded
+    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
+    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
+    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
+    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
+    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
+    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
+    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
+
+    States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
+    are expanded next: with a consistent heuristic their g is already final and no open state has
+    a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
+    on straight runs, where f stays constant.
+    """
+    n_states = next_state.shape[0]
+    heap_cap = hk.shape[0]
+    stack_cap = stack.shape[0]
+    block_cap = block_cell.shape[0]
+    n_stack = counters[C_STACK]
+    f_cur = f_current[0]
+    size = counters[C_HEAP]
+    expansions = counters[C_EXPANSIONS]
+    n_blocks = counters[C_BLOCKS]
+    stop = expansions + budget
+    status = STATUS_EXHAUSTED
+    while size > 0 or n_stack > 0:
+        if expansions >= stop:
+            status = STATUS_BUDGET
+            break
+        if size + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
+            status = STATUS_GROW
+            break
+        if n_stack > 0:
+            n_stack -= 1
+            node = stack[n_stack]
+        else:
+            f_cur = hk[0, 0]
+            node, size = heap_pop(hk, hn, size)
+        if flags[node] != FLAG_OPEN:
+            continue  # a stale duplicate of a state already closed with a smaller g
+        flags[node] = FLAG_CLOSED
+        expansions += 1
+        block = node // n_states
+        a = node - block * n_states
+        cell = block_cell[block]
+        if cell == goal_flat and (goal_direction < 0 or last_direction[a] == goal_direction):
+            counters[C_GOAL] = node
+            status = STATUS_FOUND
+            break
+        g_node = g[node]
+        has_successor = False
+        for d in range(6):
+            a2 = next_state[a, d]
+            if a2 < 0:
+                continue
+            c2 = cell + offsets[d]
+            hv = h[c2]
+            if hv == np.inf:
+                continue  # blocked, or no way on to the goal from there
+            b2 = cell_block[c2]
+            n2 = b2 * n_states + a2
+            fl = FLAG_UNSEEN
+            if b2 >= 0:
+                fl = flags[n2]
+                if fl == FLAG_FORBIDDEN:
+                    continue
+            has_successor = True
+            if fl >= FLAG_CLOSED:
+                continue
+            g2 = g_node + step_cost[a, d]
+            if fl == FLAG_OPEN and g2 >= g[n2]:
+                continue
+            if b2 < 0:  # first visit of this cell: hand out the next block
+                b2 = n_blocks
+                cell_block[c2] = b2
+                block_cell[b2] = c2
+                n_blocks += 1
+                n2 = b2 * n_states + a2
+            g[n2] = g2
+            parent[n2] = node
+            flags[n2] = FLAG_OPEN
+            f2 = g2 + hv
+            if f2 <= f_cur:
+                stack[n_stack] = n2
+                n_stack += 1
+            else:
+                size = heap_push(hk, hn, size, f2, hv, n2)
+        if not has_successor:
+            flags[node] = FLAG_DEAD
+    counters[C_HEAP] = size
+    counters[C_EXPANSIONS] = expansions
+    counters[C_BLOCKS] = n_blocks
+    counters[C_STACK] = n_stack
+    f_current[0] = f_cur
+    return status
+
+
+@njit(cache=True)
+def bfs_steps(free, offsets, source):
+    """Unit-step hex distance from ``source`` to every padded cell through free cells (int32,
+    -1 where unreachable). The source itself counts as reachable even when not free."""
+    n = free.shape[0]
+    dist = np.full(n, -1, dtype=np.int32)
+    queue = np.empty(n, dtype=np.int64)
+    dist[source] = 0
+    queue[0] = source
+    head = 0
+    tail = 1
+    while head < tail:
+        c = queue[head]
+        head += 1
+        dc = dist[c] + 1
+        for d in range(6):
+            c2 = c + offsets[d]
+            if free[c2] and dist[c2] < 0:
+                dist[c2] = dc
+                queue[tail] = c2
+                tail += 1
+    return dist
+
+
+@njit(cache=True)
+def fill_free(states, out):
+    """Padded free mask of a (height, width) CellState array into ``out`` ((height+2)*(width+2),
+    bool): True exactly for FREE (0) cells; the border is False."""
+    height, width = states.shape
+    pw = width + 2
+    out[:] = False
+    for row in range(height):
+        base = (row + 1) * pw + 1
+        for col in range(width):
+            out[base + col] = states[row, col] == 0
+
+
+@njit(cache=True, inline="always")
+def _euclid(flat, pw, q0, r0, goal_q, goal_r):
+    row = flat // pw
+    dr = float(row - 1 + r0 - goal_r)
+    x = float(flat - row * pw - 1 + q0 - goal_q) + 0.5 * dr
+    y = 0.8660254037844386 * dr  # sqrt(3) / 2
+    return np.sqrt(x * x + y * y)
+
+
+@njit(cache=True)
+def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
+    """``w_n`` x centre distance to the goal in units of 2 r_c for every padded cell, into out;
+    inf on cells that are not free (the kernel reads blocked cells from h)."""
+    pw = width + 2
+    for flat in range(out.shape[0]):
+        out[flat] = w_n * _euclid(flat, pw, q0, r0, goal_q, goal_r) if free[flat] else np.inf
+
+
+@njit(cache=True)
+def fill_obstacle_aware(out, queue, free, offsets, goal_flat, width, q0, r0, goal_q, goal_r, w_n):
+    """``w_n`` x max(unit-step hex BFS distance from the goal through free cells, euclidean) into
+    out; inf where the goal is unreachable. ``queue`` is scratch of at least len(out) int64."""
+    pw = width + 2
+    out[:] = np.inf
+    out[goal_flat] = 0.0
+    queue[0] = goal_flat
+    head = 0
+    tail = 1
+    while head < tail:
+        c = queue[head]
+        head += 1
+        dc = out[c] + 1.0
+        for d in range(6):
+            c2 = c + offsets[d]
+            if free[c2] and out[c2] == np.inf:
+                out[c2] = dc
+                queue[tail] = c2
+                tail += 1
+    for k in range(tail):
+        c = queue[k]
+        out[c] = w_n * max(out[c], _euclid(c, pw, q0, r0, goal_q, goal_r))
+
+
+@njit(cache=True)
+def release(cell_block, block_cell, flags, n_blocks, n_states):
+    """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
+    for b in range(n_blocks):
+        cell_block[block_cell[b]] = -1
+    flags[: n_blocks * n_states] = 0
+
+
+@njit(cache=True)
+def trace_path(parent, goal_node):
+    """Pool indices from the start to ``goal_node`` following parent pointers (int64 array)."""
+    length = 1
+    s = goal_node
+    while parent[s] >= 0:
+        s = parent[s]
+        length += 1
+    out = np.empty(length, dtype=np.int64)
+    s = goal_node
+    for i in range(length - 1, -1, -1):
+        out[i] = s
+        s = parent[s]
+    return out
