@@ -1,0 +1,159 @@
+"""``hexpath batch``: arguments, exit statuses, overrides, resume and the summary output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from pipeline import batch as B
+from pipeline.batch import PlanReport
+from tools.batch_cmd import add_batch_parser, format_table
+
+HEXMAP = "type hex-axial\nr_c 1.0\nheight 2\nwidth 3\nmap\n...\n.@.\n"
+
+
+def recording_plan(input_path: Path, outdir: Path, options: dict) -> PlanReport:
+    """Writes the options it got into the plan JSON; 'nopath' / 'raise' in the name fail."""
+    if "raise" in input_path.stem:
+        raise OSError("cannot read input")
+    status = "no_valid_path" if "nopath" in input_path.stem else "ok"
+    cfg = options["config"]
+    (outdir / f"{input_path.stem}.plan.json").write_text(json.dumps({
+        "status": status, "start": repr(options.get("start")), "goal": repr(options.get("goal")),
+        "w_kappa": cfg.planner.w_kappa, "rerun": cfg.output.rerun}))
+    return PlanReport(status, 0 if status == "ok" else 1, plan_time_s=0.001, path_length_m=3.0,
+                      max_abs_kappa=0.1)
+
+
+@pytest.fixture()
+def fake_plan(monkeypatch):
+    monkeypatch.setattr(B, "plan_with_pipeline", recording_plan)
+
+
+def hexpath(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="hexpath")
+    add_batch_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return args.handler(args)
+
+
+def make_maps(root: Path, names) -> list[Path]:
+    root.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        (root / f"{n}.hexmap").write_text(HEXMAP)
+    return [root / f"{n}.hexmap" for n in names]
+
+
+def plan_json(out: Path, stem: str) -> dict:
+    return json.loads((out / f"{stem}.plan.json").read_text())
+
+
+def test_batch_applies_plan_options_and_overrides(tmp_path, fake_plan, capsys):
+    make_maps(tmp_path / "maps", ["a", "b", "c"])
+    over = tmp_path / "over.csv"
+    over.write_text('input,start_cell,goal\nmaps/b.hexmap,"0,0,1",\nmaps/c.hexmap,,"5,1,90deg"\n')
+    out = tmp_path / "out"
+    code = hexpath(["batch", str(tmp_path / "maps"), "-o", str(out), "--workers", "2",
+                    "--start", "1,2", "--goal-cell", "2,1,0", "--set", "planner.w_kappa=2.5",
+                    "--no-rerun", "--overrides", str(over), "-q"])
+    assert code == 0
+    a, b, c = (plan_json(out, s) for s in "abc")
+    assert a["start"] == "Pose(x=1.0, y=2.0, yaw=None)" and a["goal"].startswith("Endpoint(cell=(2, 1), direction=0")
+    assert b["start"].startswith("Endpoint(cell=(0, 0), direction=1") and b["goal"] == a["goal"]
+    assert c["start"] == a["start"] and c["goal"].startswith("Pose(x=5.0, y=1.0, yaw=1.5707963")
+    assert {a["w_kappa"], b["w_kappa"], c["w_kappa"]} == {2.5} and a["rerun"] is False
+    table = capsys.readouterr().out
+    assert table.splitlines()[0].split() == ["input", "status", "exit", "plan_s", "length_m",
+                                             "max|k|", "outputs", "note"]
+    assert len(table.splitlines()) == 4 and "a.plan.json" in table
+
+
+def test_exit_status_rule_and_json_summary(tmp_path, fake_plan, capsys):
+    make_maps(tmp_path, ["a", "b_nopath"])
+    out = tmp_path / "out"
+    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "--json", "-q"]) == 1
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [r["status"] for r in rows] == ["ok", "no_valid_path"]
+    make_maps(tmp_path, ["c_raise"])
+    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "-q"]) == 2
+    captured = capsys.readouterr()
+    assert "OSError: cannot read input" in captured.out
+    assert "3 inputs" in captured.err and "1 unusable" in captured.err
+    assert (out / "summary.csv").read_text().count("\n") == 4
+
+
+def test_rerun_skips_and_force_redoes(tmp_path, fake_plan, capsys):
+    make_maps(tmp_path, ["a"])
+    out = tmp_path / "out"
+    argv = ["batch", str(tmp_path / "a.hexmap"), "-o", str(out)]
+    assert hexpath(argv) == 0
+    mtime = (out / "a.plan.json").stat().st_mtime_ns
+    capsys.readouterr()
+    assert hexpath(argv) == 0
+    cap = capsys.readouterr()
+    assert "ok (resumed)" in cap.out and "1 skipped" in cap.err       # progress line counts it
+    assert (out / "a.plan.json").stat().st_mtime_ns == mtime
+    assert hexpath(argv + ["--force"]) == 0
+    assert "resumed" not in capsys.readouterr().out
+    assert (out / "a.plan.json").stat().st_mtime_ns != mtime
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    (["--set", "planner.w_kappa=-1"], "planner.w_kappa"),
+    (["--start", "1,2", "--start-cell", "0,0"], "not both"),
+    (["--start", "1,x"], "not a number"),
+    (["--goal-cell", "1,2,7"], "DIR in 0..5"),
+    (["--workers", "0"], "at least 1"),
+    (["--overrides", "missing.csv"], "cannot read overrides file"),
+])
+def test_unusable_arguments_exit_2_with_one_line(tmp_path, fake_plan, capsys, extra, fragment):
+    make_maps(tmp_path, ["a"])
+    code = hexpath(["batch", str(tmp_path / "a.hexmap"), "-o", str(tmp_path / "o"), "-q", *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and fragment in err
+    assert err.startswith("hexpath batch: ") and len(err.strip().splitlines()) == 1
+
+
+def test_no_inputs_and_missing_input_exit_2(tmp_path, capsys):
+    assert hexpath(["batch", str(tmp_path / "*.mcap")]) == 2
+    assert "matches nothing" in capsys.readouterr().err
+    assert hexpath(["batch", str(tmp_path / "nope.bag")]) == 2
+    assert "input not found" in capsys.readouterr().err
+
+
+def test_workers_and_ray_are_exclusive(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        hexpath(["batch", "x.hexmap", "--workers", "2", "--ray", "auto"])
+    assert e.value.code == 2
+
+
+def test_ray_without_ray_installed_says_how(tmp_path, fake_plan, capsys, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *a, **k):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    make_maps(tmp_path, ["a"])
+    assert hexpath(["batch", str(tmp_path / "a.hexmap"), "--ray", "auto", "-o", str(tmp_path / "o")]) == 2
+    assert "pip install 'hexpath[ray]'" in capsys.readouterr().err
+
+
+def test_table_formatting():
+    rows = [B.InputSummary(os.path.abspath("x.hexmap"), "ok", 0, 0.1234, 12.345, 0.19999,
+                           ("/o/x.plan.json", "/o/x.rrd")),
+            B.InputSummary("/elsewhere/y.mcap", "crashed", 2, error="worker process died"),
+            B.InputSummary("/elsewhere/z.mcap", "ok", 0, resumed=True)]
+    lines = format_table(rows).splitlines()
+    assert lines[1].split() == ["x.hexmap", "ok", "0", "0.123", "12.35", "0.2000", "x.plan.json", "x.rrd"]
+    assert lines[2].split()[:4] == ["/elsewhere/y.mcap", "crashed", "2", "-"]
+    assert lines[2].endswith("worker process died")
+    assert "ok (resumed)" in lines[3]
