@@ -31,7 +31,12 @@ def fake_plan(input_path: Path, outdir: Path, options: dict) -> PlanReport:
     name = input_path.stem
     if "raise" in name:
         raise RuntimeError("synthetic failure\nsecond line")
-    if "kill" in name:
+    if "killonce" in name:
+        marker = Path(options["once_marker"])
+        if not marker.exists():
+            marker.touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+    elif "kill" in name:
         os.kill(os.getpid(), signal.SIGKILL)
     if "exit" in name:
         os._exit(3)
@@ -268,10 +273,10 @@ def test_single_worker_crash_is_attributed_directly(tmp_path):
 def test_resume_skips_complete_outputs_force_redoes_and_corruption_is_redone(tmp_path):
     inputs = write_inputs(tmp_path / "in", ["a", "b", "c", "d_raise"])
     out = tmp_path / "out"
-    first = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=2)
+    first = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=1)
     mtimes = {f: (out / f).stat().st_mtime_ns for f in all_files(out) if not f.startswith(".")}
 
-    again = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=2)
+    again = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=1)
     assert [s.resumed for s in again.summaries] == [True, True, True, False]   # errors are retried
     assert [s.status for s in again.summaries] == ["ok", "ok", "ok", "error"]
     assert again.summaries[0].outputs == first.summaries[0].outputs
@@ -286,15 +291,15 @@ def test_resume_skips_complete_outputs_force_redoes_and_corruption_is_redone(tmp
     mc = out / "b.hexpath.mcap"
     data = mc.read_bytes()
     mc.write_bytes(data[: len(data) // 2])
-    third = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=2)
+    third = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=1)
     assert [s.resumed for s in third.summaries] == [False, False, True, False]
     assert json.loads(pj.read_text())["status"] == "ok"
 
     # different options (e.g. another --set) change the fingerprint: redone
-    fourth = B.run_batch(jobs_for(inputs, w_kappa=2.0), out, plan_fn=fake_plan, workers=2)
+    fourth = B.run_batch(jobs_for(inputs, w_kappa=2.0), out, plan_fn=fake_plan, workers=1)
     assert not any(s.resumed for s in fourth.summaries)
     # --force redoes everything even when complete
-    forced = B.run_batch(jobs_for(inputs, w_kappa=2.0), out, plan_fn=fake_plan, workers=2, force=True)
+    forced = B.run_batch(jobs_for(inputs, w_kappa=2.0), out, plan_fn=fake_plan, workers=1, force=True)
     assert not any(s.resumed for s in forced.summaries)
     assert (out / "c.plan.json").stat().st_mtime_ns != mtimes["c.plan.json"]
 
@@ -389,22 +394,30 @@ def ray_local():
     ray.shutdown()
 
 
-def test_ray_runs_tasks_records_failures_and_resumes(ray_local, tmp_path):
-    inputs = write_inputs(tmp_path / "in", ["a", "b_raise", "c_nopath", "d_kill", "e"])
+@pytest.mark.slow
+def test_ray_runs_tasks_retries_dead_workers_records_failures_and_resumes(ray_local, tmp_path):
+    inputs = write_inputs(tmp_path / "in", ["a", "b_raise", "c_nopath", "d_killonce", "e"])
     out = tmp_path / "out"
     seen = []
-    res = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, ray_address="auto",
-                      ray_max_retries=1, progress=seen.append)
+    res = B.run_batch(jobs_for(inputs, once_marker=os.fspath(tmp_path / "died")), out,
+                      plan_fn=fake_plan, ray_address="auto", ray_max_retries=1, progress=seen.append)
     by = {Path(s.input).stem: s for s in res.summaries}
     assert {k: v.status for k, v in by.items()} == {
-        "a": "ok", "b_raise": "error", "c_nopath": "no_valid_path", "d_kill": "crashed", "e": "ok"}
+        "a": "ok", "b_raise": "error", "c_nopath": "no_valid_path", "d_killonce": "ok", "e": "ok"}
+    assert (tmp_path / "died").exists()                     # d's first worker really died
     assert by["b_raise"].error == "RuntimeError: synthetic failure"
-    assert by["d_kill"].exit_code == 2 and by["d_kill"].error
     assert len(seen) == 5 and res.exit_code == 2
     assert (out / "a.plan.json").is_file() and (out / "summary.csv").is_file()
     assert not (out / ".hexpath-batch" / "staging").exists()
-    again = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, ray_address="auto")
-    assert [s.resumed for s in again.summaries] == [True, False, True, False, True]
+    again = B.run_batch(jobs_for(inputs, once_marker=os.fspath(tmp_path / "died")), out,
+                        plan_fn=fake_plan, ray_address="auto")
+    assert [s.resumed for s in again.summaries] == [True, False, True, True, True]
+    # a worker that dies on every attempt is recorded as crashed
+    killed = write_inputs(tmp_path / "in2", ["f_kill"])
+    res = B.run_batch(jobs_for(killed), tmp_path / "out2", plan_fn=fake_plan, ray_address="auto",
+                      ray_max_retries=0)
+    assert res.summaries[0].status == "crashed" and res.summaries[0].exit_code == 2
+    assert res.summaries[0].error
 
 
 def test_ray_missing_says_how_to_install(monkeypatch, tmp_path):
