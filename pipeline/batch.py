@@ -829,24 +829,34 @@ def _finite(x: Any) -> float | None:
 
 
 def plan_with_pipeline(input_path: Path, outdir: Path, options: Mapping[str, Any]) -> PlanReport:
-    """The default plan function: ``pipeline.run.run_plan(input_path, outdir=outdir, **options)``.
+    """The default plan function: ``pipeline.runner.run_plan(input_path, outdir=outdir, **options)``.
 
-    ``options`` holds ``config`` and the other keyword arguments of ``run_plan``.
+    ``options`` holds ``config`` and the other keyword arguments of ``run_plan`` (start, goal,
+    rerun, png, connect). A run that cannot start (RunError: NO_POSE, NO_GOAL, ...) or an input
+    the readers reject (PipelineError, HexgridError) is a result with its failure code, as for
+    ``hexpath plan``; anything else (e.g. an OSError) propagates and is recorded as ``error``.
     """
-    from pipeline.run import run_plan  # heavy (numba, open3d): imported in the worker only
+    from hexgrid.errors import HexgridError
+    from pipeline.errors import NoMapData, PipelineError
+    from pipeline.runner import RunError, exit_status, run_plan
+    from planner.results import Status
 
-    outcome = run_plan(input_path, outdir=outdir, force=True, **options)
-    return _report_from_outcome(outcome)
-
-
-def _report_from_outcome(outcome: Any) -> PlanReport:
+    try:
+        outcome = run_plan(input_path, outdir=outdir, force=True, **options)
+    except RunError as e:
+        return PlanReport(e.code.value, exit_status(e.code), str(e))
+    except NoMapData as e:
+        return PlanReport(Status.NO_MAP.value, e.exit_code, str(e))
+    except PipelineError as e:
+        return PlanReport(Status.INVALID_INPUT.value, e.exit_code, str(e))
+    except HexgridError as e:
+        return PlanReport(Status.INVALID_INPUT.value, 2, str(e))
     result = outcome.result
-    status = str(getattr(result.status, "value", result.status))
     cert = result.certificate
-    timing = result.timing or {}
+    timing = outcome.timing
+    plan_s = sum(timing.get(k, 0.0) for k in ("search", "smooth")) if timing else None
     return PlanReport(
-        status=status, exit_code=int(outcome.exit_code), message=result.message or "",
-        plan_time_s=_finite(timing.get("total", sum(v for v in timing.values()
-                                                     if isinstance(v, (int, float))))),
+        status=result.status.value, exit_code=outcome.exit_status, message=result.message or "",
+        plan_time_s=_finite(plan_s),
         path_length_m=_finite(cert.length) if cert is not None else None,
         max_abs_kappa=_finite(cert.max_abs_kappa) if cert is not None else None)

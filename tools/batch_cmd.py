@@ -12,12 +12,9 @@ raised or its worker died); 130 interrupted by Ctrl-C. Per input the worst code 
 from __future__ import annotations
 
 import argparse
-import math
 import os
-import sys
-import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Sequence, TextIO
 
 EPILOG = """\
 inputs: files (.mcap, ROS 1 .bag, map_server .yaml, .hexmap), rosbag2 directories, directories
@@ -35,202 +32,116 @@ exit status: 0 all ok; 1 some input had no path; 2 unusable arguments or some in
 
 
 def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``batch`` on the ``hexpath`` sub-parsers; the handler is ``args.handler(args)``."""
+    """Register ``batch`` on the ``hexpath`` sub-parsers (every ``plan`` option, plus the batch
+    ones); the command is ``args.func(args, out, err) -> int`` like the others."""
+    from tools.cli import _add_run_options
+
     p = subparsers.add_parser(
         "batch", help="plan many inputs on all cores or on a Ray cluster",
-        description="Plan every input (as `hexpath plan` would) in parallel, with resume.",
+        description="Plan every input as `hexpath plan` would (its options apply to all inputs), "
+        "in parallel, skipping inputs whose outputs are already complete.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", metavar="PATH", help="inputs, directories or glob patterns")
-    run = p.add_mutually_exclusive_group()
-    run.add_argument("--workers", type=int, metavar="N",
-                     help="local worker processes (default: all cores)")
+    _add_run_options(p, plan=True)
+    g = p.add_argument_group("batch")
+    run = g.add_mutually_exclusive_group()
+    run.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
     run.add_argument("--ray", metavar="ADDRESS",
                      help="run on Ray: 'auto', HOST:PORT or ray://HOST:10001 (pip install 'hexpath[ray]')")
-    p.add_argument("--ray-num-cpus", type=float, default=1.0, metavar="N",
+    g.add_argument("--ray-num-cpus", type=float, default=1.0, metavar="N",
                    help="CPUs reserved per Ray task (default 1)")
-    p.add_argument("--ray-max-retries", type=int, default=2, metavar="N",
+    g.add_argument("--ray-max-retries", type=int, default=2, metavar="N",
                    help="retries of a Ray task whose worker died (default 2)")
-    p.add_argument("--overrides", metavar="FILE", help="per-input start/goal (CSV or JSONL)")
-    p.add_argument("--force", action="store_true", help="redo inputs whose outputs are complete")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    _add_plan_options(p)
-    p.set_defaults(handler=run_batch_command)
+    g.add_argument("--overrides", metavar="FILE", dest="overrides_file",
+                   help="per-input start/goal (CSV or JSONL)")
+    progress = g.add_mutually_exclusive_group()
+    progress.add_argument("--progress", action="store_true", default=None,
+                          help="draw the progress bar even when stderr is not a terminal")
+    progress.add_argument("--no-progress", action="store_false", dest="progress", help="never draw it")
+    p.set_defaults(func=cmd_batch)
     return p
 
-
-# --- the `hexpath plan` options, applied to every input -------------------------------------
-
-def _add_plan_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("plan options (as for `hexpath plan`, applied to every input)")
-    g.add_argument("--start", metavar="X,Y[,YAW]")
-    g.add_argument("--goal", metavar="X,Y[,YAW]")
-    g.add_argument("--start-cell", metavar="Q,R[,DIR]")
-    g.add_argument("--goal-cell", metavar="Q,R[,DIR]")
-    g.add_argument("--config", metavar="FILE.toml")
-    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides_set")
-    g.add_argument("-o", "--outdir", default="hexpath-out", help="output directory (default ./hexpath-out)")
-    g.add_argument("--json", action="store_true", help="print the summary as JSON lines, not a table")
-    g.add_argument("--no-rerun", action="store_true", help="do not write .rrd files")
-
-
-def _float(text: str, what: str) -> float:
-    t = text.strip()
-    deg = t.endswith("deg")
-    try:
-        v = float(t[:-3] if deg else t)
-    except ValueError:
-        raise ValueError(f"{what}: not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{what}: not finite: {text!r}")
-    return math.radians(v) if deg else v
-
-
-def _pose(text: str, what: str):
-    from planner.results import Pose
-
-    parts = text.split(",")
-    if len(parts) not in (2, 3):
-        raise ValueError(f"{what}: expected X,Y[,YAW], got {text!r}")
-    yaw = _float(parts[2], what) if len(parts) == 3 else None
-    return Pose(_float(parts[0], what), _float(parts[1], what), yaw)
-
-
-def _cell(text: str, what: str):
-    from planner.results import Endpoint
-
-    parts = text.split(",")
-    try:
-        nums = [int(x) for x in parts]
-    except ValueError:
-        nums = []
-    if len(nums) not in (2, 3) or (len(nums) == 3 and not 0 <= nums[2] <= 5):
-        raise ValueError(f"{what}: expected Q,R[,DIR] with integers and DIR in 0..5, got {text!r}")
-    return Endpoint((nums[0], nums[1]), nums[2] if len(nums) == 3 else None)
-
-
-def _endpoints(start: str | None, goal: str | None, start_cell: str | None,
-               goal_cell: str | None, where: str) -> dict[str, Any]:
-    """run_plan's start / goal from option strings; raises ValueError naming ``where``."""
-    if start and start_cell:
-        raise ValueError(f"{where}give either --start or --start-cell, not both")
-    if goal and goal_cell:
-        raise ValueError(f"{where}give either --goal or --goal-cell, not both")
-    out: dict[str, Any] = {}
-    if start:
-        out["start"] = _pose(start, f"{where}start")
-    elif start_cell:
-        out["start"] = _cell(start_cell, f"{where}start_cell")
-    if goal:
-        out["goal"] = _pose(goal, f"{where}goal")
-    elif goal_cell:
-        out["goal"] = _cell(goal_cell, f"{where}goal_cell")
-    return out
-
-
-def _plan_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The keyword arguments of run_plan shared by every input (config resolved once, here)."""
-    from pipeline.config import load_config
-
-    config = load_config(args.config, args.overrides_set)
-    if args.no_rerun:
-        from dataclasses import replace
-        config = replace(config, output=replace(config.output, rerun=False))
-    return {"config": config}
-
-
-# --- the command ------------------------------------------------------------------------------
 
 def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
 def _display_path(p: str) -> str:
-    try:
-        rel = os.path.relpath(p)
-    except ValueError:
-        return p
+    rel = os.path.relpath(p)
     return p if rel.startswith("..") else rel
 
 
-def format_table(summaries) -> str:
-    """The final summary table (one row per input; the notes column holds errors)."""
+def format_table(summaries: Sequence[Any]) -> str:
+    """The final summary table, one row per input (the note column holds errors)."""
     header = ("input", "status", "exit", "plan_s", "length_m", "max|k|", "outputs", "note")
     rows = [header]
     for s in summaries:
         rows.append((_display_path(s.input), s.status + (" (resumed)" if s.resumed else ""),
                      str(s.exit_code), _fmt(s.plan_time_s, ".3f"), _fmt(s.path_length_m, ".2f"),
                      _fmt(s.max_abs_kappa, ".4f"), " ".join(Path(o).name for o in s.outputs) or "-",
-                     (s.error or "")[:80]))
+                     " ".join((s.error or "").split())[:100]))
     widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
 
 
-class ProgressDisplay:
-    """Progress on stderr: one rewritten bar on a terminal, else one line per finished input."""
+def _jobs(args: argparse.Namespace, config: Any) -> list[Any]:
+    """One BatchJob per discovered input: the shared options with that input's overrides."""
+    from pipeline import batch as B
+    from tools.cli import parse_cell, parse_pose
 
-    def __init__(self, stream: TextIO, enabled: bool = True) -> None:
-        self.stream, self.enabled = stream, enabled
-        self.tty = stream.isatty()
-
-    def __call__(self, p) -> None:
-        if not self.enabled:
-            return
-        eta = "-" if p.eta_s is None else time.strftime("%H:%M:%S", time.gmtime(p.eta_s))
-        counts = f"{p.done}/{p.total} done, {p.failures} failed, {p.skipped} skipped, ETA {eta}"
-        if self.tty:
-            width = 30
-            filled = int(width * p.done / max(p.total, 1))
-            self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {counts}")
-            if p.done == p.total:
-                self.stream.write("\n")
-        else:
-            self.stream.write(f"[{p.done}/{p.total}] {p.last.status:<16} {_display_path(p.last.input)}"
-                              f"  ({counts})\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
+    inputs = B.discover_inputs(args.paths)
+    overrides = B.read_overrides(args.overrides_file, inputs) if args.overrides_file else {}
+    shared = {"config": config, "rerun": False if args.no_rerun else None,
+              "png": True if args.png else None, "connect": args.connect}
+    jobs = []
+    for path, subdir in zip(inputs, B.assign_output_dirs(inputs)):
+        o = overrides.get(path, B.EndpointOverride())
+        start, goal = args.start or args.start_cell, args.goal or args.goal_cell
+        try:  # an override replaces the global start (or goal) of its end, pose or cell alike
+            if o.start or o.start_cell:
+                start = parse_pose(o.start) if o.start else parse_cell(o.start_cell)
+            if o.goal or o.goal_cell:
+                goal = parse_pose(o.goal) if o.goal else parse_cell(o.goal_cell)
+        except argparse.ArgumentTypeError as e:
+            raise B.BatchError(f"{args.overrides_file}: {path}: {e}") from None
+        jobs.append(B.BatchJob(path, {**shared, "start": start, "goal": goal}, subdir))
+    return jobs
 
 
-def run_batch_command(args: argparse.Namespace) -> int:
-    """Discover, read overrides, build jobs, run, print the summary; returns the exit status."""
+def cmd_batch(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """Discover, read overrides, build jobs, run them, print the summary; the exit status."""
     import json
 
     from pipeline import batch as B
-    from pipeline.config import ConfigError
+    from tools.cli import _config, _error, _print_verbose
+    from tools.progress import ProgressBar
 
+    if args.spawn:
+        _error(err, "INVALID_INPUT", "--spawn would open one viewer per input; use --connect ADDR")
+        return 2
+    config = _config(args)
+    if args.verbose:
+        _print_verbose(config, err)
     try:
-        inputs = B.discover_inputs(args.paths)
-        overrides = B.read_overrides(args.overrides, inputs) if args.overrides else {}
-        shared = _plan_options(args)
-        subdirs = B.assign_output_dirs(inputs)
-        jobs = []
-        for path, subdir in zip(inputs, subdirs):
-            o = overrides.get(path, B.EndpointOverride())
-            where = f"{args.overrides} ({path.name}): " if path in overrides else ""
-            # an override replaces the global option of the same end (start or goal) entirely
-            start, start_cell = ((o.start, o.start_cell) if (o.start or o.start_cell)
-                                 else (args.start, args.start_cell))
-            goal, goal_cell = ((o.goal, o.goal_cell) if (o.goal or o.goal_cell)
-                               else (args.goal, args.goal_cell))
-            options = {**shared, **_endpoints(start, goal, start_cell, goal_cell, where)}
-            jobs.append(B.BatchJob(path, options, subdir))
-        display = ProgressDisplay(sys.stderr, enabled=not args.quiet)
-        result = B.run_batch(jobs, args.outdir, workers=args.workers, ray_address=args.ray,
-                             ray_num_cpus=args.ray_num_cpus, ray_max_retries=args.ray_max_retries,
-                             force=args.force, progress=display)
-    except (B.BatchError, ConfigError, ValueError) as e:
-        print(f"hexpath batch: {e}", file=sys.stderr)
+        jobs = _jobs(args, config)
+        with ProgressBar("batch", len(jobs), stream=err, enabled=args.progress) as bar:
+            def progress(p: Any) -> None:
+                bar.update(p.done, p.total, f"{p.failures} failed, {p.skipped} skipped")
+
+            result = B.run_batch(jobs, args.outdir, workers=args.workers, ray_address=args.ray,
+                                 ray_num_cpus=args.ray_num_cpus, ray_max_retries=args.ray_max_retries,
+                                 force=args.force, progress=progress)
+    except B.BatchError as e:
+        _error(err, "INVALID_INPUT", str(e))
         return 2
     if args.json:
-        for s in result.summaries:
-            print(json.dumps(s.as_dict()))
+        out.write("".join(json.dumps(s.as_dict()) + "\n" for s in result.summaries))
     else:
-        print(format_table(result.summaries))
-    counts = {c: sum(s.exit_code == c for s in result.summaries) for c in (0, 1, 2)}
-    print(f"{len(result.summaries)} inputs in {result.elapsed_s:.1f} s: {counts[0]} ok, "
-          f"{counts[1]} without a path, {counts[2]} unusable"
-          + (", interrupted" if result.interrupted else "")
-          + f"; summary in {result.summary_paths[0].parent}", file=sys.stderr)
+        out.write(format_table(result.summaries) + "\n")
+    n = {c: sum(s.exit_code == c for s in result.summaries) for c in (0, 1, 2)}
+    err.write(f"{len(result.summaries)} inputs in {result.elapsed_s:.1f} s: {n[0]} ok, "
+              f"{n[1]} without a path, {n[2]} unusable, "
+              f"{sum(s.resumed for s in result.summaries)} skipped as complete"
+              + (", interrupted" if result.interrupted else "")
+              + f"; summary: {result.summary_paths[0]}\n")
     return result.exit_code

@@ -185,6 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dump", action="store_true", help="print the defaults, commented")
     _add_config_options(p)
     p.set_defaults(func=cmd_config)
+
+    from .batch_cmd import add_batch_parser  # `hexpath batch` lives in its own module
+
+    add_batch_parser(sub)
     return parser
 
 

@@ -45,7 +45,7 @@ def fake_plan(input_path: Path, outdir: Path, options: dict) -> PlanReport:
         (outdir / f"{stem}.plan.json").write_text("{ partial")  # a half-written file in staging
         time.sleep(float(options.get("sleep", 2.0)))
     nopath = "nopath" in name
-    status = "no_valid_path" if nopath else "ok"
+    status = "NO_VALID_PATH" if nopath else "ok"
     (outdir / f"{stem}.plan.json").write_text(json.dumps(
         {"schema": "hexpath.plan/1", "status": status, "cells": int(grid.states.size),
          "options": {k: v for k, v in options.items() if isinstance(v, (str, int, float))}}))
@@ -199,7 +199,7 @@ def test_batch_runs_all_and_writes_summaries(tmp_path):
     res = B.run_batch(jobs_for(inputs), out, plan_fn=fake_plan, workers=2, progress=seen.append)
     assert not res.interrupted and res.exit_code == 1
     assert [s.input for s in res.summaries] == [os.fspath(p) for p in inputs]   # job order
-    assert [s.status for s in res.summaries] == ["ok", "no_valid_path", "ok"]
+    assert [s.status for s in res.summaries] == ["ok", "NO_VALID_PATH", "ok"]
     a = res.summaries[0]
     assert a.outputs == (os.fspath(out / "a.hexpath.mcap"), os.fspath(out / "a.plan.json"))
     assert a.path_length_m == 4.0 and a.max_abs_kappa == 0.2 and a.error is None
@@ -211,7 +211,7 @@ def test_batch_runs_all_and_writes_summaries(tmp_path):
     assert rows == [s.as_dict() for s in res.summaries]
     with open(out / "summary.csv", newline="") as f:
         table = list(csv.DictReader(f))
-    assert [r["status"] for r in table] == ["ok", "no_valid_path", "ok"]
+    assert [r["status"] for r in table] == ["ok", "NO_VALID_PATH", "ok"]
     assert table[0]["outputs"].split(";") == list(a.outputs)
     assert table[1]["path_length_m"] == "" and table[0]["exit_code"] == "0"
     # no staging or temp files remain
@@ -403,7 +403,7 @@ def test_ray_runs_tasks_retries_dead_workers_records_failures_and_resumes(ray_lo
                       plan_fn=fake_plan, ray_address="auto", ray_max_retries=1, progress=seen.append)
     by = {Path(s.input).stem: s for s in res.summaries}
     assert {k: v.status for k, v in by.items()} == {
-        "a": "ok", "b_raise": "error", "c_nopath": "no_valid_path", "d_killonce": "ok", "e": "ok"}
+        "a": "ok", "b_raise": "error", "c_nopath": "NO_VALID_PATH", "d_killonce": "ok", "e": "ok"}
     assert (tmp_path / "died").exists()                     # d's first worker really died
     assert by["b_raise"].error == "RuntimeError: synthetic failure"
     assert len(seen) == 5 and res.exit_code == 2

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -11,7 +10,8 @@ import pytest
 
 from pipeline import batch as B
 from pipeline.batch import PlanReport
-from tools.batch_cmd import add_batch_parser, format_table
+from tools.batch_cmd import format_table
+from tools.cli import main
 
 HEXMAP = "type hex-axial\nr_c 1.0\nheight 2\nwidth 3\nmap\n...\n.@.\n"
 
@@ -20,11 +20,11 @@ def recording_plan(input_path: Path, outdir: Path, options: dict) -> PlanReport:
     """Writes the options it got into the plan JSON; 'nopath' / 'raise' in the name fail."""
     if "raise" in input_path.stem:
         raise OSError("cannot read input")
-    status = "no_valid_path" if "nopath" in input_path.stem else "ok"
+    status = "NO_VALID_PATH" if "nopath" in input_path.stem else "ok"
     cfg = options["config"]
     (outdir / f"{input_path.stem}.plan.json").write_text(json.dumps({
         "status": status, "start": repr(options.get("start")), "goal": repr(options.get("goal")),
-        "w_kappa": cfg.planner.w_kappa, "rerun": cfg.output.rerun}))
+        "w_kappa": cfg.planner.w_kappa, "rerun": options["rerun"]}))
     return PlanReport(status, 0 if status == "ok" else 1, plan_time_s=0.001, path_length_m=3.0,
                       max_abs_kappa=0.1)
 
@@ -35,10 +35,7 @@ def fake_plan(monkeypatch):
 
 
 def hexpath(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="hexpath")
-    add_batch_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return args.handler(args)
+    return main(argv)
 
 
 def make_maps(root: Path, names) -> list[Path]:
@@ -59,7 +56,7 @@ def test_batch_applies_plan_options_and_overrides(tmp_path, fake_plan, capsys):
     out = tmp_path / "out"
     code = hexpath(["batch", str(tmp_path / "maps"), "-o", str(out), "--workers", "2",
                     "--start", "1,2", "--goal-cell", "2,1,0", "--set", "planner.w_kappa=2.5",
-                    "--no-rerun", "--overrides", str(over), "-q"])
+                    "--no-rerun", "--overrides", str(over)])
     assert code == 0
     a, b, c = (plan_json(out, s) for s in "abc")
     assert a["start"] == "Pose(x=1.0, y=2.0, yaw=None)" and a["goal"].startswith("Endpoint(cell=(2, 1), direction=0")
@@ -75,11 +72,11 @@ def test_batch_applies_plan_options_and_overrides(tmp_path, fake_plan, capsys):
 def test_exit_status_rule_and_json_summary(tmp_path, fake_plan, capsys):
     make_maps(tmp_path, ["a", "b_nopath"])
     out = tmp_path / "out"
-    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "--json", "-q"]) == 1
+    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "--json"]) == 1
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-    assert [r["status"] for r in rows] == ["ok", "no_valid_path"]
+    assert [r["status"] for r in rows] == ["ok", "NO_VALID_PATH"]
     make_maps(tmp_path, ["c_raise"])
-    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "-q"]) == 2
+    assert hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out)]) == 2
     captured = capsys.readouterr()
     assert "OSError: cannot read input" in captured.out
     assert "3 inputs" in captured.err and "1 unusable" in captured.err
@@ -95,7 +92,7 @@ def test_rerun_skips_and_force_redoes(tmp_path, fake_plan, capsys):
     capsys.readouterr()
     assert hexpath(argv) == 0
     cap = capsys.readouterr()
-    assert "ok (resumed)" in cap.out and "1 skipped" in cap.err       # progress line counts it
+    assert "ok (resumed)" in cap.out and "1 skipped as complete" in cap.err
     assert (out / "a.plan.json").stat().st_mtime_ns == mtime
     assert hexpath(argv + ["--force"]) == 0
     assert "resumed" not in capsys.readouterr().out
@@ -104,18 +101,19 @@ def test_rerun_skips_and_force_redoes(tmp_path, fake_plan, capsys):
 
 @pytest.mark.parametrize("extra, fragment", [
     (["--set", "planner.w_kappa=-1"], "planner.w_kappa"),
-    (["--start", "1,2", "--start-cell", "0,0"], "not both"),
-    (["--start", "1,x"], "not a number"),
-    (["--goal-cell", "1,2,7"], "DIR in 0..5"),
+    (["--start", "1,2", "--start-cell", "0,0"], "not allowed with"),
+    (["--start", "1,x"], "expected X,Y[,YAW]"),
+    (["--goal-cell", "1,2,7"], "direction index 0..5"),
+    (["--spawn"], "--connect"),
     (["--workers", "0"], "at least 1"),
     (["--overrides", "missing.csv"], "cannot read overrides file"),
 ])
 def test_unusable_arguments_exit_2_with_one_line(tmp_path, fake_plan, capsys, extra, fragment):
     make_maps(tmp_path, ["a"])
-    code = hexpath(["batch", str(tmp_path / "a.hexmap"), "-o", str(tmp_path / "o"), "-q", *extra])
+    code = hexpath(["batch", str(tmp_path / "a.hexmap"), "-o", str(tmp_path / "o"), *extra])
     err = capsys.readouterr().err
     assert code == 2 and fragment in err
-    assert err.startswith("hexpath batch: ") and len(err.strip().splitlines()) == 1
+    assert err.startswith("hexpath: error: INVALID_INPUT: ") and len(err.strip().splitlines()) == 1
 
 
 def test_no_inputs_and_missing_input_exit_2(tmp_path, capsys):
@@ -125,10 +123,17 @@ def test_no_inputs_and_missing_input_exit_2(tmp_path, capsys):
     assert "input not found" in capsys.readouterr().err
 
 
-def test_workers_and_ray_are_exclusive(tmp_path, capsys):
-    with pytest.raises(SystemExit) as e:
-        hexpath(["batch", "x.hexmap", "--workers", "2", "--ray", "auto"])
-    assert e.value.code == 2
+def test_workers_and_ray_are_exclusive(capsys):
+    assert hexpath(["batch", "x.hexmap", "--workers", "2", "--ray", "auto"]) == 2
+    assert "not allowed with" in capsys.readouterr().err
+
+
+def test_bad_override_value_names_file_and_input(tmp_path, fake_plan, capsys):
+    make_maps(tmp_path, ["a"])
+    (tmp_path / "o.csv").write_text('input,goal\na.hexmap,"1,y"\n')
+    assert hexpath(["batch", str(tmp_path / "a.hexmap"), "--overrides", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "o.csv" in err and "a.hexmap" in err and "expected X,Y" in err
 
 
 def test_ray_without_ray_installed_says_how(tmp_path, fake_plan, capsys, monkeypatch):
