@@ -615,6 +615,14 @@ def _completed(task: _Task) -> InputSummary | None:
 
 # ------------------------------------------------------------------------------------ executors
 
+def _all_cores() -> int:
+    """The CPUs this process may run on (the affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def _ignore_sigint() -> None:
     """Pool worker initialiser: Ctrl-C goes to the driver, which stops the workers itself."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -758,7 +766,7 @@ def run_batch(jobs: Sequence[BatchJob], outdir: str | os.PathLike[str], *,
     outdir = Path(outdir).resolve()
     plan_fn = plan_fn or plan_with_pipeline
     if workers is None:
-        workers = os.cpu_count() or 1
+        workers = _all_cores()
     if workers < 1:
         raise BatchError(f"--workers must be at least 1, got {workers}")
     if ray_address is not None:
