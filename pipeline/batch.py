@@ -721,7 +721,7 @@ def _iter_ray(tasks: Sequence[_Task], address: str, num_cpus: float,
     owned = not ray.is_initialized()
     if owned:
         try:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False)
         except (ConnectionError, ValueError, RuntimeError) as e:
             raise RayUnavailable(f"cannot connect to the Ray cluster at {address!r}: {e}") from None
     remote = ray.remote(num_cpus=num_cpus, max_retries=max_retries)(run_task)

@@ -434,3 +434,49 @@ def test_ray_missing_says_how_to_install(monkeypatch, tmp_path):
     inputs = write_inputs(tmp_path, ["a"])
     with pytest.raises(B.RayUnavailable, match=r"pip install 'hexpath\[ray\]'"):
         B.run_batch(jobs_for(inputs), tmp_path / "o", plan_fn=fake_plan, ray_address="auto")
+
+
+# ------------------------------------------------------------- the run_plan adapter (in process)
+
+def test_plan_with_pipeline_maps_outcomes_and_run_errors(monkeypatch, tmp_path):
+    import dataclasses
+
+    from hexgrid.errors import HexmapParseError
+    from pipeline import runner
+    from pipeline.errors import NoMapData
+    from planner.results import Certificate, PlanResult, Status
+
+    cert = Certificate(True, 0.18, 0.2, 0.1, None, None, 0.0, 0.0, None, True, None, 12.5)
+    result = PlanResult(Status.OK, "", None, None, None, None, None, cert, 5.0)
+    outcome = runner.RunOutcome(result, {}, None, {"import": 1.0, "search": 0.25, "smooth": 0.5})
+    calls = []
+
+    def fake_run_plan(input_path, **kw):
+        calls.append((input_path, kw))
+        return behaviour(input_path)
+
+    monkeypatch.setattr(runner, "run_plan", fake_run_plan)
+    behaviour = lambda p: outcome  # noqa: E731
+    rep = B.plan_with_pipeline(Path("m.hexmap"), tmp_path, {"config": "C", "start": "S"})
+    assert rep == PlanReport("ok", 0, "", plan_time_s=0.75, path_length_m=12.5, max_abs_kappa=0.18)
+    assert calls[0][1] == {"outdir": tmp_path, "force": True, "config": "C", "start": "S"}
+
+    nopath = dataclasses.replace(result, status=Status.NO_VALID_PATH, message="boxed in", certificate=None)
+    behaviour = lambda p: dataclasses.replace(outcome, result=nopath)  # noqa: E731
+    assert B.plan_with_pipeline(Path("m"), tmp_path, {}) == PlanReport(
+        "NO_VALID_PATH", 1, "boxed in", plan_time_s=0.75)
+
+    def raising(exc):
+        def f(p):
+            raise exc
+        return f
+
+    for exc, status, code in [(runner.RunError(Status.NO_GOAL, "no goal message"), "NO_GOAL", 2),
+                              (NoMapData("x.mcap", []), "NO_MAP", 2),
+                              (HexmapParseError("bad", 3), "INVALID_INPUT", 2)]:
+        behaviour = raising(exc)
+        rep = B.plan_with_pipeline(Path("m"), tmp_path, {})
+        assert (rep.status, rep.exit_code) == (status, code) and rep.message == str(exc)
+    behaviour = raising(PermissionError("denied"))
+    with pytest.raises(PermissionError):    # not an input verdict: run_task records it as error
+        B.plan_with_pipeline(Path("m"), tmp_path, {})
