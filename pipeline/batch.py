@@ -771,6 +771,10 @@ def run_batch(jobs: Sequence[BatchJob], outdir: str | os.PathLike[str], *,
         raise BatchError(f"--workers must be at least 1, got {workers}")
     if ray_address is not None:
         _import_ray()
+        if not ray_num_cpus > 0:
+            raise BatchError(f"--ray-num-cpus must be positive, got {ray_num_cpus}")
+        if ray_max_retries < 0:
+            raise BatchError(f"--ray-max-retries must be >= 0, got {ray_max_retries}")
     outdir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(_staging_root(outdir), ignore_errors=True)  # leftovers of a killed run
     names = [os.fspath(j.input) for j in jobs]

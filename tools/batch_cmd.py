@@ -24,7 +24,12 @@ overrides file (CSV with a header, or .jsonl): columns input,start,goal,start_ce
 the syntax of the plan options; input paths are relative to the overrides file; empty = unchanged.
 
 resume: an input whose outputs in OUTDIR are complete for the same input file and options is
-skipped (use --force to redo it). Summary: OUTDIR/summary.jsonl and OUTDIR/summary.csv.
+skipped; --force redoes it. A failed run (error, crash, Ctrl-C) is redone on the next run.
+Summary: a table on stdout (--json: one JSON line per input instead) and OUTDIR/summary.jsonl,
+OUTDIR/summary.csv. Inputs whose names collide (two map.yaml) get OUTDIR/<stem>-<hash>/.
+
+Ray: inputs and OUTDIR must be on a file system that every node sees at the same paths, and
+hexpath must be installed on the nodes.
 
 exit status: 0 all ok; 1 some input had no path; 2 unusable arguments or some input unusable
 (including a task that raised or a worker that died); 130 interrupted.

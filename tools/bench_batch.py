@@ -187,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"scaling pool2 / pool1: {med['pool1'] / med['pool2']:.2f}x (target >= 1.7x)")
         if base:
             print(f"per-input work in process: {base / args.inputs * 1e3:.0f} ms")
+        if "pool2" in modes:  # the fixed cost in pool2's time: spawn 2 workers, 2 trivial inputs
+            tiny = [B.BatchJob(p, {"work": 0}) for p in paths[:2]]
+            t0 = time.perf_counter()
+            B.run_batch(tiny, root / "out-startup", plan_fn=importlib.import_module("tools.bench_batch").standin_plan,
+                        workers=2, force=True)
+            print(f"pool2 start-up + shutdown (2 trivial inputs): {time.perf_counter() - t0:.2f} s")
         print(f"# load after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     finally:
         shutil.rmtree(root, ignore_errors=True)
