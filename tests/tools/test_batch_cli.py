@@ -162,3 +162,37 @@ def test_table_formatting():
     assert lines[2].split()[:4] == ["/elsewhere/y.mcap", "crashed", "2", "-"]
     assert lines[2].endswith("worker process died")
     assert "ok (resumed)" in lines[3]
+
+
+def slow_plan(input_path: Path, outdir: Path, options: dict) -> PlanReport:
+    import time
+
+    (outdir / f"{input_path.stem}.plan.json").write_text("{ half written")
+    time.sleep(60)
+    raise AssertionError("not interrupted")
+
+
+def test_ctrl_c_exits_130_and_leaves_no_partial_outputs(tmp_path, monkeypatch, capsys):
+    import signal
+    import threading
+
+    monkeypatch.setattr(B, "plan_with_pipeline", slow_plan)
+    make_maps(tmp_path, ["a", "b", "c"])
+    out = tmp_path / "out"
+    timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        code = hexpath(["batch", str(tmp_path / "*.hexmap"), "-o", str(out), "--workers", "2"])
+    finally:
+        timer.cancel()
+    assert code == 130
+    assert "interrupted" in capsys.readouterr().err
+    left = sorted(p.name for p in out.rglob("*") if p.is_file())
+    assert left == ["summary.csv", "summary.jsonl"]
+
+
+def test_help_lists_batch_and_its_options(capsys):
+    assert hexpath(["batch", "--help"]) == 0
+    text = capsys.readouterr().out
+    for opt in ("--workers", "--ray", "--overrides", "--force", "--set", "--start-cell", "exit status"):
+        assert opt in text
