@@ -246,13 +246,14 @@ def _is_map_yaml(path: Path) -> bool:
         return False
 
 
-def _scan_dir(root: Path) -> Iterator[Path]:
-    """Inputs below ``root`` in sorted order; rosbag2 and hidden directories are not entered."""
+def _scan_dir(root: Path, exclude: frozenset[Path]) -> Iterator[Path]:
+    """Inputs below ``root`` in sorted order; rosbag2, hidden and excluded directories are not
+    entered."""
     for dirpath, dirnames, filenames in os.walk(root):
         here = Path(dirpath)
         keep = []
         for d in sorted(dirnames):
-            if d.startswith("."):
+            if d.startswith(".") or (here / d).resolve() in exclude:
                 continue
             if _is_rosbag2_dir(here / d):
                 yield here / d
@@ -265,13 +266,15 @@ def _scan_dir(root: Path) -> Iterator[Path]:
                 yield p
 
 
-def discover_inputs(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
+def discover_inputs(paths: Sequence[str | os.PathLike[str]], *,
+                    exclude: Sequence[str | os.PathLike[str]] = ()) -> list[Path]:
     """Expand files, directories (recursively) and glob patterns into absolute input paths.
 
     Order: the arguments' order, each directory or glob expanded in sorted order; an input
     reached twice (same resolved path) is kept at its first position. Explicitly named files
     must have a supported suffix (any ``.yaml``); while scanning directories a ``.yaml`` is
-    taken only if it names an ``image:`` (a map_server map).
+    taken only if it names an ``image:`` (a map_server map). Directory scans and globs skip
+    everything under ``exclude`` (the batch's OUTDIR, so that outputs never become inputs).
 
     Raises NoInputs (nothing given, or a glob matching nothing), InputNotFound, UnsupportedInput.
     """
@@ -279,6 +282,11 @@ def discover_inputs(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
         raise NoInputs()
     found: list[Path] = []
     seen: set[Path] = set()
+    excluded = frozenset(Path(e).resolve() for e in exclude)
+
+    def is_excluded(p: Path) -> bool:
+        r = p.resolve()
+        return any(r == e or e in r.parents for e in excluded)
 
     def add(p: Path) -> None:
         r = p.resolve()
@@ -292,7 +300,7 @@ def discover_inputs(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
             matches = sorted(glob.glob(s, recursive=True))
             if not matches:
                 raise NoInputs(s)
-            candidates = [Path(m) for m in matches]
+            candidates = [Path(m) for m in matches if not is_excluded(Path(m))]
         else:
             candidates = [Path(s)]
         for p in candidates:
@@ -302,7 +310,7 @@ def discover_inputs(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
                 if _is_rosbag2_dir(p):
                     add(p)
                 else:
-                    for q in _scan_dir(p):
+                    for q in _scan_dir(p, excluded):
                         add(q)
             elif p.suffix in INPUT_SUFFIXES:
                 add(p)

@@ -94,7 +94,7 @@ def _jobs(args: argparse.Namespace, config: Any) -> list[Any]:
     from pipeline import batch as B
     from tools.cli import parse_cell, parse_pose
 
-    inputs = B.discover_inputs(args.paths)
+    inputs = B.discover_inputs(args.paths, exclude=[args.outdir])
     overrides = B.read_overrides(args.overrides_file, inputs) if args.overrides_file else {}
     shared = {"config": config, "rerun": False if args.no_rerun else None,
               "png": True if args.png else None, "connect": args.connect}

@@ -110,6 +110,16 @@ def test_discover_files_dirs_globs_sorted_and_deduplicated(tmp_path):
     assert B.discover_inputs([d / "params.yaml"]) == [(d / "params.yaml").resolve()]
 
 
+def test_discover_skips_the_output_directory(tmp_path):
+    write_inputs(tmp_path / "logs", ["a"])
+    write_inputs(tmp_path / "logs" / "out", ["a_previous_output"])
+    want = [tmp_path / "logs" / "a.hexmap"]
+    assert B.discover_inputs([tmp_path / "logs"], exclude=[tmp_path / "logs" / "out"]) == want
+    assert B.discover_inputs([str(tmp_path / "logs" / "**" / "*.hexmap")],
+                             exclude=[tmp_path / "logs" / "out"]) == want
+    assert len(B.discover_inputs([tmp_path / "logs"])) == 2
+
+
 def test_discover_recursive_glob(tmp_path):
     write_inputs(tmp_path / "a" / "b", ["m1", "m2"])
     write_inputs(tmp_path / "c", ["m0"])
