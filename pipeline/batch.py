@@ -18,7 +18,9 @@ under its final name, and resume is a check of the completion record against the
 input and options fingerprint, same size and mtime, the plan JSON parses, the MCAP summary
 section is readable) rather than a check that files exist.
 
-Worker processes are started with ``spawn`` (numba and open3d are not fork-safe once imported).
+Worker processes are forked from a ``forkserver`` that has imported only this module (or
+started with ``spawn``): numba and open3d are not fork-safe once imported, and are only ever
+imported inside the workers.
 A crashed worker breaks a ``ProcessPoolExecutor``; the pool is rebuilt and the tasks that were
 running with it are re-run one at a time, so the input that kills its worker is named exactly
 (and gets the machine's memory to itself on the retry) while the others complete.
@@ -44,7 +46,7 @@ from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import get_context
+from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 from typing import Any
 
@@ -663,6 +665,11 @@ def _iter_local(tasks: Sequence[_Task], workers: int, mp_context: str) -> Iterat
     suspects: one suspect is the culprit; several are re-run one at a time on the new pool.
     """
     ctx = get_context(mp_context)
+    if mp_context == "forkserver":
+        # the server imports only this module (numpy, no numba / open3d, no threads of ours)
+        # once; workers forked from it start in a fraction of a spawn's time, which matters
+        # when a pool is rebuilt after a crash. Takes effect when the server first starts.
+        ctx.set_forkserver_preload(["pipeline.batch"])
     queue: deque[_Task] = deque(tasks)
     isolate: deque[_Task] = deque()
     inflight: dict[Future[InputSummary], tuple[_Task, bool]] = {}
@@ -756,13 +763,15 @@ def run_batch(jobs: Sequence[BatchJob], outdir: str | os.PathLike[str], *,
               plan_fn: PlanFn | None = None, workers: int | None = None,
               ray_address: str | None = None, ray_num_cpus: float = 1.0, ray_max_retries: int = 2,
               force: bool = False, progress: Callable[[Progress], None] | None = None,
-              mp_context: str = "spawn") -> BatchResult:
+              mp_context: str | None = None) -> BatchResult:
     """Plan every job, skipping those already complete (unless ``force``), and write the summary.
 
     ``plan_fn(input_path, staging_dir, options) -> PlanReport`` does the work for one input and
     writes its files into ``staging_dir``; default ``plan_with_pipeline``. It must be a
     module-level function (it is pickled to the workers). ``workers`` defaults to all cores;
-    ``ray_address`` switches to Ray. ``progress`` is called after each input.
+    ``ray_address`` switches to Ray. ``progress`` is called after each input. ``mp_context``:
+    "forkserver" (default where available) or "spawn"; never "fork" (numba and open3d are not
+    fork-safe once imported).
 
     Ctrl-C (KeyboardInterrupt) cancels what has not started, stops the running tasks, removes
     their staging directories, writes the summary with the unfinished inputs marked
@@ -777,6 +786,10 @@ def run_batch(jobs: Sequence[BatchJob], outdir: str | os.PathLike[str], *,
         workers = _all_cores()
     if workers < 1:
         raise BatchError(f"--workers must be at least 1, got {workers}")
+    if mp_context is None:
+        mp_context = "forkserver" if "forkserver" in get_all_start_methods() else "spawn"
+    if mp_context not in ("forkserver", "spawn"):
+        raise BatchError(f"mp_context must be 'forkserver' or 'spawn', got {mp_context!r}")
     if ray_address is not None:
         _import_ray()
         if not ray_num_cpus > 0:

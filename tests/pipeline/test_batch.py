@@ -272,10 +272,18 @@ def test_raising_and_killed_inputs_are_recorded_and_the_rest_completes(tmp_path)
     assert not (out / ".hexpath-batch" / "staging").exists()
 
 
-def test_single_worker_crash_is_attributed_directly(tmp_path):
+@pytest.mark.parametrize("context", ["forkserver", "spawn"])
+def test_single_worker_crash_is_attributed_directly(tmp_path, context):
     inputs = write_inputs(tmp_path / "in", ["a_kill", "b"])
-    res = B.run_batch(jobs_for(inputs), tmp_path / "out", plan_fn=fake_plan, workers=1)
+    res = B.run_batch(jobs_for(inputs), tmp_path / "out", plan_fn=fake_plan, workers=1,
+                      mp_context=context)
     assert [s.status for s in res.summaries] == ["crashed", "ok"]
+
+
+def test_fork_is_refused(tmp_path):
+    with pytest.raises(B.BatchError, match="forkserver"):
+        B.run_batch(jobs_for(write_inputs(tmp_path, ["a"])), tmp_path / "o", plan_fn=fake_plan,
+                    mp_context="fork")
 
 
 # ------------------------------------------------------------------------------------ resume
