@@ -123,7 +123,8 @@ def _serial(jobs: list[B.BatchJob], fn: Any, outdir: Path) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--inputs", type=int, default=40)
-    ap.add_argument("--size", type=int, default=60, help="hexmap width = height (cells)")
+    ap.add_argument("--size", type=int, help="hexmap width = height in cells (default: 120 for "
+                    "the real plan, ~0.1-0.5 s each; 60 for the stand-in, ~0.5 s each)")
     ap.add_argument("--work", type=int, default=6, help="stand-in: Dijkstra repetitions per input")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--task", choices=("auto", "plan", "standin"), default="auto")
@@ -132,13 +133,15 @@ def main(argv: list[str] | None = None) -> int:
 
     root = Path(tempfile.mkdtemp(prefix="hexpath-bench-batch-"))
     try:
-        paths = make_inputs(root / "in", args.inputs, args.size)
         task = args.task
         if task == "auto":
-            why = _probe_plan(paths[0])
+            probe = make_inputs(root / "probe", 1, 20)
+            why = _probe_plan(probe[0])
             task = "plan" if why is None else "standin"
             if why:
                 print(f"# real plan unavailable ({why[:120]}); using the stand-in task")
+        args.size = args.size or (120 if task == "plan" else 60)
+        paths = make_inputs(root / "in", args.inputs, args.size)
         jobs, fn = _jobs(paths, task, args.work)
         modes = args.modes.split(",")
         ray = None
