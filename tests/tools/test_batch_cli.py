@@ -196,3 +196,46 @@ def test_help_lists_batch_and_its_options(capsys):
     text = capsys.readouterr().out
     for opt in ("--workers", "--ray", "--overrides", "--force", "--set", "--start-cell", "exit status"):
         assert opt in text
+
+
+# ------------------------------------------------------------------ with every real stage
+
+def _real_pipeline_or_skip() -> None:
+    import importlib
+
+    for module in ("pipeline.mapping", "pipeline.plan_json", "pipeline.mcap_output", "planner.planning"):
+        pytest.importorskip(module, reason=f"{module} is not merged yet")
+    if "plan" not in importlib.import_module("planner").__all__:
+        pytest.skip("planner.plan is not merged yet")
+
+
+@pytest.mark.slow
+def test_real_batch_on_sample_logs_and_a_hexmap_resumes_and_redoes_a_truncated_mcap(tmp_path, capsys):
+    _real_pipeline_or_skip()
+    samples = Path(__file__).resolve().parents[2] / "sample_logs"
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    (maps / "open.hexmap").write_text("type hex-axial\nr_c 1.6\nheight 4\nwidth 10\nmap\n"
+                                      + "..........\n" * 4)
+    (maps / "over.csv").write_text('input,start_cell,goal_cell\nopen.hexmap,"0,1","9,2"\n')
+    out = tmp_path / "out"
+    argv = ["batch", str(samples / "parking_lot.mcap"), str(samples / "warehouse.mcap"), str(maps),
+            "--overrides", str(maps / "over.csv"), "-o", str(out), "--no-rerun", "--workers", "2"]
+    assert hexpath(argv) == 0, capsys.readouterr().err
+    rows = [json.loads(line) for line in (out / "summary.jsonl").read_text().splitlines()]
+    assert [Path(r["input"]).name for r in rows] == ["parking_lot.mcap", "warehouse.mcap", "open.hexmap"]
+    assert all(r["status"] == "ok" and r["max_abs_kappa"] <= 0.2 + 1e-9 for r in rows)
+    for stem in ("parking_lot", "warehouse"):
+        doc = json.loads((out / f"{stem}.plan.json").read_text())
+        assert doc["status"] == "ok" and doc["certificate"]["ok"] is True
+        assert (out / f"{stem}.hexpath.mcap").is_file()
+    capsys.readouterr()
+    assert hexpath(argv) == 0
+    assert "3 skipped as complete" in capsys.readouterr().err
+    mcap = out / "warehouse.hexpath.mcap"
+    mcap.write_bytes(mcap.read_bytes()[:-100])               # lose the footer: redone
+    assert hexpath(argv) == 0
+    assert "2 skipped as complete" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".hexpath-batch", "open.plan.json", "parking_lot.hexpath.mcap", "parking_lot.plan.json",
+        "summary.csv", "summary.jsonl", "warehouse.hexpath.mcap", "warehouse.plan.json"]
