@@ -127,7 +127,8 @@ def _add_run_options(p: argparse.ArgumentParser, *, plan: bool) -> None:
     out.add_argument("--force", action="store_true", help="overwrite existing outputs")
     viewer = out.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
-    viewer.add_argument("--connect", metavar="ADDR", help="also stream to a running rerun viewer at ADDR")
+    viewer.add_argument("--connect", metavar="ADDR",
+                        help="also stream to a running rerun viewer at ADDR (e.g. rerun+http://127.0.0.1:9876/proxy)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -279,8 +280,10 @@ def cmd_replay(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.verbose:
         _print_timing(outcome.timing, err)
     if outcome.exit_status != EXIT_OK:
-        code = "NO_MAP" if not outcome.steps else "NO_VALID_PATH"
-        _error(err, code, "no map update to plan on" if not outcome.steps else f"none of {len(outcome.steps)} plans succeeded")
+        if outcome.steps:
+            _error(err, "NO_VALID_PATH", f"none of {len(outcome.steps)} plans succeeded")
+        else:
+            _error(err, "NO_MAP", "no map update to plan on (none with a recorded pose and goal before it)")
     return outcome.exit_status
 
 
