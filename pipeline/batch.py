@@ -870,7 +870,7 @@ def plan_with_pipeline(input_path: Path, outdir: Path, options: Mapping[str, Any
     ``hexpath plan``; anything else (e.g. an OSError) propagates and is recorded as ``error``.
     """
     from hexgrid.errors import HexgridError
-    from pipeline.errors import NoMapData, PipelineError
+    from pipeline.errors import PipelineError
     from pipeline.runner import RunError, exit_status, run_plan
     from planner.results import Status
 
@@ -878,10 +878,11 @@ def plan_with_pipeline(input_path: Path, outdir: Path, options: Mapping[str, Any
         outcome = run_plan(input_path, outdir=outdir, force=True, **options)
     except RunError as e:
         return PlanReport(e.code.value, exit_status(e.code), str(e))
-    except NoMapData as e:
-        return PlanReport(Status.NO_MAP.value, e.exit_code, str(e))
     except PipelineError as e:
-        return PlanReport(Status.INVALID_INPUT.value, e.exit_code, str(e))
+        from pipeline.errors import NoMapData  # the ingestion stage's error (as in tools.cli)
+
+        code = Status.NO_MAP if isinstance(e, NoMapData) else Status.INVALID_INPUT
+        return PlanReport(code.value, e.exit_code, str(e))
     except HexgridError as e:
         return PlanReport(Status.INVALID_INPUT.value, 2, str(e))
     result = outcome.result

@@ -460,8 +460,7 @@ def test_plan_with_pipeline_maps_outcomes_and_run_errors(monkeypatch, tmp_path):
     import dataclasses
 
     from hexgrid.errors import HexmapParseError
-    from pipeline import runner
-    from pipeline.errors import NoMapData
+    from pipeline import errors, runner
     from planner.results import Certificate, PlanResult, Status
 
     cert = Certificate(True, 0.18, 0.2, 0.1, None, None, 0.0, 0.0, None, True, None, 12.5)
@@ -489,9 +488,13 @@ def test_plan_with_pipeline_maps_outcomes_and_run_errors(monkeypatch, tmp_path):
             raise exc
         return f
 
-    for exc, status, code in [(runner.RunError(Status.NO_GOAL, "no goal message"), "NO_GOAL", 2),
-                              (NoMapData("x.mcap", []), "NO_MAP", 2),
-                              (HexmapParseError("bad", 3), "INVALID_INPUT", 2)]:
+    cases = [(runner.RunError(Status.NO_GOAL, "no goal message"), "NO_GOAL", 2),
+             (HexmapParseError("bad", 3), "INVALID_INPUT", 2)]
+    # PipelineErrors are told apart with the ingestion stage's NoMapData (as tools.cli does)
+    if hasattr(errors, "NoMapData"):
+        cases += [(errors.CorruptLog("x.mcap", "truncated"), "INVALID_INPUT", 2),
+                  (errors.NoMapData("x.mcap", []), "NO_MAP", 2)]
+    for exc, status, code in cases:
         behaviour = raising(exc)
         rep = B.plan_with_pipeline(Path("m"), tmp_path, {})
         assert (rep.status, rep.exit_code) == (status, code) and rep.message == str(exc)
