@@ -74,6 +74,9 @@ def is_log_path(path: str | Path) -> bool:
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     name = type(exc).__name__
+    if isinstance(exc, AssertionError) and not text:
+        # rosbags asserts on record layouts it does not expect (e.g. 2010-era ROS 1 index records)
+        return "rosbags rejected the file's record layout (AssertionError): malformed or non-standard file"
     return f"{name}: {text}" if text else name
 
 

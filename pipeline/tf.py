@@ -202,6 +202,17 @@ class TransformBuffer:
             m = step @ m
         return m
 
+    def latest_time_ns(self, target: str, source: str) -> int:
+        """The latest time at which every dynamic edge of the target-source chain has data
+        (the minimum of their last stamps); 0 when the chain is all static."""
+        chain = self._chain(_frame(target), _frame(source))
+        last = []
+        for a, b in zip(chain[:-1], chain[1:]):
+            edge = self._edges.get((b, a)) or self._edges[(a, b)]
+            if not edge.static:
+                last.append(int(edge.arrays()[0][-1]))
+        return min(last) if last else 0
+
     def pose_2d(self, target: str, source: str, time_ns: int) -> tuple[float, float, float]:
         """(x, y, yaw) of frame ``source`` in ``target`` at ``time_ns`` (yaw from the rotated x axis)."""
         m = self.lookup(target, source, time_ns)

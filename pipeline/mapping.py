@@ -1,0 +1,356 @@
+"""From logs, maps and clouds to what hexgrid rasterises: an occupancy raster or 2-D obstacle points.
+
+Entry points for the CLI:
+
+- :func:`load_map` — any input (map_server yaml, .hexmap, .pcd/.ply, or a log) -> :class:`MapData`;
+- :func:`build_map_from_log` — a log -> MapData from its OccupancyGrid, PointCloud2 or LaserScan
+  topic (in that order of preference when no topic is named);
+- :func:`vehicle_pose` — the vehicle pose ``map -> base_link`` at a time (default: the latest);
+- :func:`last_goal` — the last ``/goal_pose`` (PoseStamped), or None.
+
+Frames: points are accumulated in the ``map`` frame; a log with no ``map`` frame in its TF (e.g. a
+drive recorded without localisation, only ``odom -> base_link``) falls back to ``odom``; a log
+with no TF at all keeps the sensor frame (every message must then share it). MapData records the
+frame used.
+
+Clouds (PointCloud2, .pcd/.ply): each cloud is transformed at its header stamp into the map frame
+and accumulated into voxels (:class:`~pipeline.voxels.VoxelAccumulator`, bounded by the map, not
+the log). Then the ground is removed: a RANSAC plane (open3d ``segment_plane``) fitted to the
+lowest points, required to be within ``ground_max_tilt_deg`` of horizontal; points whose height
+above that plane lies in ``height_band_m`` (default 0.2..2.0 m) are obstacles. If no plane fits,
+the ground height is the ``ground_percentile`` of z. Optional statistical outlier removal (open3d).
+Scans (LaserScan) are planar already: no ground removal, every valid return is an obstacle.
+The output obstacle points are deduplicated on a 2-D grid of ``voxel_m``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hexgrid import CellState, HexGrid, OccupancyRaster
+
+from .errors import EmptyCloud, InputNotFound, NoFreeCell, NoMapData, TopicNotFound, TransformNotFound, UnsupportedInput
+from .maps import CLOUD_SUFFIXES, read_cloud, read_hexmap, read_map_yaml
+from .messages import (
+    StampedPose2D,
+    decode_laserscan,
+    decode_occupancygrid,
+    decode_odometry,
+    decode_pose_stamped,
+    pointcloud2_xyz,
+    stamp_ns,
+)
+from .sources import LOG_SUFFIXES, LogReader, is_log_path
+from .tf import DEFAULT_TOLERANCE_NS, TransformBuffer
+from .voxels import VoxelAccumulator
+
+
+@dataclass(frozen=True)
+class CloudConfig:
+    """How clouds and scans become obstacle points (lengths in metres)."""
+
+    voxel_m: float = 0.05
+    height_band_m: tuple[float, float] = (0.2, 2.0)
+    remove_ground: bool = True
+    ransac_distance_m: float = 0.08
+    ransac_iterations: int = 500
+    ground_max_tilt_deg: float = 15.0
+    ground_candidate_fraction: float = 0.5
+    ground_percentile: float = 5.0
+    outlier_neighbours: int = 0  # 0 disables statistical outlier removal
+    outlier_std_ratio: float = 2.0
+    tf_tolerance_ns: int = DEFAULT_TOLERANCE_NS
+
+    def __post_init__(self) -> None:
+        lo, hi = self.height_band_m
+        if not (self.voxel_m > 0 and lo < hi):
+            raise ValueError(f"need voxel_m > 0 and height band low < high, got {self.voxel_m}, {self.height_band_m}")
+
+
+@dataclass(frozen=True)
+class MapData:
+    """One map, as exactly one of: an occupancy ``raster``, obstacle ``points`` (N, 2) in metres,
+    or a ready ``grid`` (a .hexmap). ``bounds`` = (xmin, ymin, xmax, ymax) of the map in
+    ``frame_id``; ``stamp_ns`` is the time the map refers to (None for files)."""
+
+    raster: OccupancyRaster | None
+    points: np.ndarray | None
+    bounds: tuple[float, float, float, float]
+    frame_id: str
+    stamp_ns: int | None
+    source: str
+    grid: HexGrid | None = None
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+def _raster_bounds(r: OccupancyRaster) -> tuple[float, float, float, float]:
+    c = r.corners_world()
+    return float(c[:, 0].min()), float(c[:, 1].min()), float(c[:, 0].max()), float(c[:, 1].max())
+
+
+def _points_bounds(p: np.ndarray) -> tuple[float, float, float, float]:
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def _raster_map(r: OccupancyRaster, source: str, frame_id: str, stamp: int | None) -> MapData:
+    if not np.any(r.states == CellState.FREE):
+        raise NoFreeCell(source, r.shape)
+    return MapData(r, None, _raster_bounds(r), frame_id, stamp, source)
+
+
+# --------------------------------------------------------------------------- clouds -> obstacles
+
+
+def ground_height(points: np.ndarray, cfg: CloudConfig) -> tuple[np.ndarray, str]:
+    """Height of each point above the ground (N,), and how the ground was found ("ransac" or
+    "percentile"). Ground = RANSAC plane over the lowest ``ground_candidate_fraction`` of points,
+    accepted when its normal is within ``ground_max_tilt_deg`` of +z."""
+    z = points[:, 2]
+    if len(points) >= 3:
+        import open3d as o3d
+
+        cut = np.quantile(z, cfg.ground_candidate_fraction)
+        low = points[z <= cut]
+        if len(low) >= 3:
+            pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(low))
+            with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+                # a fixed seed makes the plane, hence the map, reproducible run to run
+                o3d.utility.random.seed(0)
+                plane, inliers = pc.segment_plane(cfg.ransac_distance_m, 3, cfg.ransac_iterations)
+            a, b, c, d = (float(v) for v in plane)
+            n = math.sqrt(a * a + b * b + c * c)
+            if n > 0 and len(inliers) >= 3:
+                if c < 0:
+                    a, b, c, d = -a, -b, -c, -d
+                if math.degrees(math.acos(min(1.0, c / n))) <= cfg.ground_max_tilt_deg:
+                    return (points @ np.array([a, b, c]) + d) / n, "ransac"
+    return z - np.percentile(z, cfg.ground_percentile), "percentile"
+
+
+def obstacles_from_cloud(points: np.ndarray, cfg: CloudConfig, *, planar: bool = False) -> tuple[np.ndarray, dict]:
+    """(N, 3) points in the map frame -> (M, 2) obstacle points (deduplicated on a voxel_m grid)
+    and stats. ``planar`` (laser scans) skips ground removal and the height band."""
+    stats: dict[str, float] = {"points_3d": float(len(points))}
+    p = points
+    if not planar and cfg.remove_ground:
+        h, how = ground_height(p, cfg)
+        lo, hi = cfg.height_band_m
+        p = p[(h >= lo) & (h <= hi)]
+        stats["ground_ransac"] = float(how == "ransac")
+    if cfg.outlier_neighbours > 0 and len(p) > cfg.outlier_neighbours:
+        import open3d as o3d
+
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+        _, keep = pc.remove_statistical_outlier(cfg.outlier_neighbours, cfg.outlier_std_ratio)
+        p = p[np.asarray(keep, dtype=np.int64)]
+    if len(p) == 0:
+        return np.empty((0, 2)), stats
+    # 2-D dedupe: one point per voxel_m column (the mean of the column's points)
+    cells = np.floor(p[:, :2] / cfg.voxel_m).astype(np.int64)
+    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    xy = np.zeros((len(counts), 2))
+    np.add.at(xy, inverse.reshape(-1), p[:, :2])
+    xy /= counts[:, None]
+    stats["obstacle_points"] = float(len(xy))
+    return xy, stats
+
+
+def _points_map(points3: np.ndarray, cfg: CloudConfig, source: str, frame: str, stamp: int | None,
+                planar: bool) -> MapData:
+    if len(points3) == 0:
+        raise EmptyCloud(source, "no finite points in any cloud or scan")
+    xy, stats = obstacles_from_cloud(points3, cfg, planar=planar)
+    if len(xy) == 0:
+        lo, hi = cfg.height_band_m
+        raise EmptyCloud(source, f"no point within the obstacle height band {lo}..{hi} m above the ground")
+    # The map's extent is everything observed (ground included), not only the obstacles.
+    b = _points_bounds(points3[:, :2])
+    return MapData(None, xy, b, frame, stamp, source, stats=stats)
+
+
+# --------------------------------------------------------------------------- logs
+
+
+def _read_tf(log: LogReader, tolerance_ns: int) -> TransformBuffer:
+    """First pass: every TF message of the log into a buffer (small: see pipeline.tf)."""
+    buf = TransformBuffer(tolerance_ns)
+    topics = [t.topic for t in log.find_topics("tf")]
+    for m in log.messages(topics):
+        buf.add_message(m.msg, static=m.topic.rstrip("/").endswith("tf_static"))
+    return buf
+
+
+def _map_frame(buf: TransformBuffer, requested: str | None) -> str | None:
+    if requested is not None:
+        return requested
+    for f in ("map", "odom"):
+        if buf.has_frame(f):
+            return f
+    return None
+
+
+def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, frame: str | None,
+                cfg: CloudConfig) -> tuple[VoxelAccumulator, str, int | None]:
+    """Second pass: every cloud/scan on ``topic`` into voxels in ``frame``."""
+    acc = VoxelAccumulator(cfg.voxel_m)
+    last_stamp = None
+    for m in log.messages([topic]):
+        header = m.msg.header
+        t = stamp_ns(header)
+        sensor = str(header.frame_id).lstrip("/")
+        if frame is None:  # no TF in the log: the first message's frame is the map frame
+            frame = sensor
+        if sensor == frame:
+            matrix = None
+        elif buf.has_frame(sensor) or buf.has_frame(frame):
+            matrix = buf.lookup(frame, sensor, t)
+        else:
+            raise TransformNotFound(frame, sensor, t, "the log has no transform for this frame")
+        if kind == "pointcloud":
+            x, y, z = pointcloud2_xyz(m.msg)
+            acc.add_xyz(x, y, z, matrix)
+        else:
+            acc.add_points(decode_laserscan(m.msg), matrix)
+        last_stamp = t if last_stamp is None else max(last_stamp, t)
+    return acc, frame or "", last_stamp
+
+
+def _latest_grid(log: LogReader, topic: str, at_time_ns: int | None):
+    """The last OccupancyGrid on ``topic`` with log time <= at_time_ns (or the last one)."""
+    chosen = None
+    for m in log.messages([topic]):
+        if at_time_ns is not None and m.log_time_ns > at_time_ns:
+            break
+        chosen = m
+    return chosen
+
+
+def build_map_from_log(
+    path: str | Path,
+    *,
+    map_topic: str | None = None,
+    cloud_topic: str | None = None,
+    scan_topic: str | None = None,
+    at_time_ns: int | None = None,
+    frame: str | None = None,
+    config: CloudConfig | None = None,
+) -> MapData:
+    """A map from a log: the OccupancyGrid at ``at_time_ns`` (default the latest), else all
+    PointCloud2 clouds, else all LaserScans, accumulated in the map frame (module doc).
+
+    Naming a topic selects that source. Raises TopicNotFound / AmbiguousTopic, NoMapData,
+    TransformNotFound, EmptyCloud, NoFreeCell, CorruptLog, MessageFormatError.
+    """
+    cfg = config or CloudConfig()
+    with LogReader(path) as log:
+        source = str(path)
+        named = [t for t in (map_topic, cloud_topic, scan_topic) if t is not None]
+        if len(named) > 1:
+            raise ValueError("name at most one of map_topic, cloud_topic, scan_topic")
+        if map_topic is not None or (not named and log.find_topics("map")):
+            topic = log.find_topic("map", map_topic)
+            m = _latest_grid(log, topic, at_time_ns)
+            if m is None:
+                raise TopicNotFound(topic, [(t.topic, t.msgtype) for t in log.topics()],
+                                    kind=f"OccupancyGrid before t={at_time_ns} ns")
+            r = decode_occupancygrid(m.msg)
+            return _raster_map(r, f"{source}:{topic}", str(m.msg.header.frame_id).lstrip("/"),
+                               stamp_ns(m.msg.header))
+        if cloud_topic is not None or (not named and log.find_topics("pointcloud")):
+            kind, topic = "pointcloud", log.find_topic("pointcloud", cloud_topic)
+        elif scan_topic is not None or log.find_topics("scan"):
+            kind, topic = "scan", log.find_topic("scan", scan_topic)
+        else:
+            raise NoMapData(path, [(t.topic, t.msgtype) for t in log.topics()])
+        buf = _read_tf(log, cfg.tf_tolerance_ns)
+        acc, used_frame, stamp = _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg)
+        md = _points_map(acc.points(), cfg, f"{source}:{topic}", used_frame, stamp, planar=(kind == "scan"))
+        md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
+        return md
+
+
+def load_map(path: str | Path, *, config: CloudConfig | None = None, **log_options) -> MapData:
+    """Any map input -> MapData: map_server ``.yaml`` (raster), ``.hexmap`` (grid), ``.pcd``/``.ply``
+    (obstacle points; frame "cloud"), or a log (``log_options`` go to :func:`build_map_from_log`).
+
+    Raises InputNotFound, UnsupportedInput, MapFormatError, EmptyCloud, NoFreeCell, and the log
+    errors of build_map_from_log.
+    """
+    p = Path(path)
+    cfg = config or CloudConfig()
+    suffix = p.suffix.lower()
+    if suffix in (".yaml", ".yml"):
+        return _raster_map(read_map_yaml(p), str(p), "map", None)
+    if suffix == ".hexmap":
+        g = read_hexmap(p)
+        if not np.any(g.states == CellState.FREE):
+            raise NoFreeCell(str(p), g.shape)
+        corners = g.layout.corners(g.cells())
+        b = (float(corners[..., 0].min()), float(corners[..., 1].min()),
+             float(corners[..., 0].max()), float(corners[..., 1].max()))
+        return MapData(None, None, b, "map", None, str(p), grid=g)
+    if suffix in CLOUD_SUFFIXES:
+        return _points_map(read_cloud(p), cfg, str(p), "cloud", None, planar=False)
+    if suffix in LOG_SUFFIXES or is_log_path(p):
+        return build_map_from_log(p, config=cfg, **log_options)
+    if not p.exists():
+        raise InputNotFound(p)
+    raise UnsupportedInput(p, "expected a map .yaml, .hexmap, .pcd/.ply, or a log (.mcap, .db3, .bag, rosbag2 dir)")
+
+
+# --------------------------------------------------------------------------- poses
+
+
+def vehicle_pose(
+    path: str | Path,
+    time_ns: int | None = None,
+    *,
+    base_frame: str = "base_link",
+    frame: str | None = None,
+    tolerance_ns: int = DEFAULT_TOLERANCE_NS,
+) -> StampedPose2D:
+    """The pose of ``base_frame`` in the map frame (``map``, else ``odom``; or ``frame``) at
+    ``time_ns`` (default: the latest time every dynamic transform of the chain covers).
+
+    Without TF for ``base_frame``, the Odometry topic's pose at or before ``time_ns`` (default the
+    last) is used. Raises TransformNotFound when neither gives a pose.
+    """
+    with LogReader(path) as log:
+        buf = _read_tf(log, tolerance_ns)
+        target = _map_frame(buf, frame)
+        if target is not None and buf.has_frame(base_frame):
+            t = time_ns if time_ns is not None else buf.latest_time_ns(target, base_frame)
+            x, y, yaw = buf.pose_2d(target, base_frame, t)
+            return StampedPose2D(x, y, yaw, target, int(t))
+        odom = log.find_topics("odometry")
+        if odom:
+            best = None
+            for m in log.messages([odom[0].topic]):
+                if time_ns is not None and m.log_time_ns > time_ns:
+                    break
+                best = m
+            if best is not None:
+                return decode_odometry(best.msg)
+        raise TransformNotFound(frame or "map", base_frame, time_ns,
+                                f"no TF for {base_frame!r} and no Odometry messages in the log")
+
+
+def last_goal(path: str | Path, topic: str | None = None) -> StampedPose2D | None:
+    """The last PoseStamped on ``topic`` (default ``/goal_pose``, None when the log has none).
+    A named topic that does not exist raises TopicNotFound."""
+    with LogReader(path) as log:
+        if topic is None:
+            if not any(t.topic == "/goal_pose" and t.count > 0 for t in log.find_topics("pose")):
+                return None
+            topic = "/goal_pose"
+        else:
+            topic = log.find_topic("pose", topic)
+        last = None
+        for m in log.messages([topic]):
+            last = m
+        return None if last is None else decode_pose_stamped(last.msg)
