@@ -51,7 +51,8 @@ def stamp_ns(header: Any) -> int:
 
 def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
     """Yaw (rotation about z, radians in (-pi, pi]) of a quaternion; need not be normalised."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)) if (x or y or z or w) else 0.0
+    # w^2 + x^2 - y^2 - z^2 rather than 1 - 2(y^2 + z^2): invariant to the quaternion's scale
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z) if (x or y or z or w) else 0.0
 
 
 def quaternion_matrix(q: np.ndarray) -> np.ndarray:
