@@ -45,7 +45,7 @@ from .messages import (
     stamp_ns,
 )
 from .sources import LOG_SUFFIXES, LogReader, is_log_path
-from .tf import DEFAULT_TOLERANCE_NS, TransformBuffer
+from .tf import DEFAULT_TOLERANCE_NS, TransformBuffer, read_transforms
 from .voxels import VoxelAccumulator
 
 
@@ -176,15 +176,6 @@ def _points_map(points3: np.ndarray, cfg: CloudConfig, source: str, frame: str, 
 # --------------------------------------------------------------------------- logs
 
 
-def _read_tf(log: LogReader, tolerance_ns: int) -> TransformBuffer:
-    """First pass: every TF message of the log into a buffer (small: see pipeline.tf)."""
-    buf = TransformBuffer(tolerance_ns)
-    topics = [t.topic for t in log.find_topics("tf")]
-    for m in log.messages(topics):
-        buf.add_message(m.msg, static=m.topic.rstrip("/").endswith("tf_static"))
-    return buf
-
-
 def _map_frame(buf: TransformBuffer, requested: str | None) -> str | None:
     if requested is not None:
         return requested
@@ -267,7 +258,7 @@ def build_map_from_log(
             kind, topic = "scan", log.find_topic("scan", scan_topic)
         else:
             raise NoMapData(path, [(t.topic, t.msgtype) for t in log.topics()])
-        buf = _read_tf(log, cfg.tf_tolerance_ns)
+        buf = read_transforms(log, cfg.tf_tolerance_ns)
         acc, used_frame, stamp = _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg)
         md = _points_map(acc.points(), cfg, f"{source}:{topic}", used_frame, stamp, planar=(kind == "scan"))
         md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
@@ -321,7 +312,7 @@ def vehicle_pose(
     last) is used. Raises TransformNotFound when neither gives a pose.
     """
     with LogReader(path) as log:
-        buf = _read_tf(log, tolerance_ns)
+        buf = read_transforms(log, tolerance_ns)
         target = _map_frame(buf, frame)
         if target is not None and buf.has_frame(base_frame):
             t = time_ns if time_ns is not None else buf.latest_time_ns(target, base_frame)

@@ -34,6 +34,7 @@ import numpy as np
 
 from .errors import TransformNotFound
 from .messages import quaternion_matrix, stamp_ns
+from .sources import LogReader
 
 DEFAULT_TOLERANCE_NS = 200_000_000
 
@@ -223,3 +224,13 @@ def transform_points(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Apply a 4x4 transform to (N, 3) points -> (N, 3) float64."""
     p = np.asarray(points, dtype=np.float64)
     return p @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def read_transforms(log: LogReader, tolerance_ns: int = DEFAULT_TOLERANCE_NS) -> TransformBuffer:
+    """One pass over every TF topic of an open log into a buffer (static: topics ending in
+    ``tf_static``). The buffer is small next to the log (see the module doc)."""
+    buf = TransformBuffer(tolerance_ns)
+    topics = [t.topic for t in log.find_topics("tf")]
+    for m in log.messages(topics):
+        buf.add_message(m.msg, static=m.topic.rstrip("/").endswith("tf_static"))
+    return buf
