@@ -48,10 +48,11 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:
     d = float(np.dot(q0, q1))
     if d < 0.0:
         q1, d = -q1, -d
-    if d > 0.9995:  # nearly parallel: lerp is exact to rounding and avoids dividing by sin(~0)
-        q = q0 + u * (q1 - q0)
-        return q / np.linalg.norm(q)
-    theta = math.acos(min(1.0, d))
+    # atan2 of the perpendicular part stays accurate for tiny angles, where acos(d) does not
+    perp = q1 - d * q0
+    theta = math.atan2(float(np.linalg.norm(perp)), d)
+    if theta < 1e-12:
+        return q0
     s = math.sin(theta)
     return (math.sin((1 - u) * theta) / s) * q0 + (math.sin(u * theta) / s) * q1
 
