@@ -10,8 +10,8 @@ Entry points for the CLI:
 
 Frames: points are accumulated in the ``map`` frame; a log with no ``map`` frame in its TF (e.g. a
 drive recorded without localisation, only ``odom -> base_link``) falls back to ``odom``; a log
-with no TF at all keeps the sensor frame (every message must then share it). MapData records the
-frame used.
+with neither uses the root of the first sensor frame's TF tree (the sensor frame itself when the
+log has no TF; every message must then share it). MapData records the frame used.
 
 Clouds (PointCloud2, .pcd/.ply): each cloud is transformed at its header stamp into the map frame
 and accumulated into voxels (:class:`~pipeline.voxels.VoxelAccumulator`, bounded by the map, not
@@ -194,8 +194,8 @@ def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, fra
         header = m.msg.header
         t = stamp_ns(header)
         sensor = str(header.frame_id).lstrip("/")
-        if frame is None:  # no TF in the log: the first message's frame is the map frame
-            frame = sensor
+        if frame is None:  # no map/odom frame: the root of the sensor's TF tree (or the sensor frame)
+            frame = buf.root(sensor)
         if sensor == frame:
             matrix = None
         elif buf.has_frame(sensor) or buf.has_frame(frame):

@@ -137,6 +137,15 @@ class TransformBuffer:
     def has_frame(self, frame: str) -> bool:
         return _frame(frame) in self._adjacent
 
+    def root(self, frame: str) -> str:
+        """The root of ``frame``'s tree: follow child -> parent edges until a frame has no parent."""
+        parents = {c: p for (p, c) in self._edges}
+        f, seen = _frame(frame), set()
+        while f in parents and f not in seen:
+            seen.add(f)
+            f = parents[f]
+        return f
+
     def time_range_ns(self, parent: str, child: str) -> tuple[int, int] | None:
         """First and last stamp of a dynamic edge, None for a static or unknown one."""
         edge = self._edges.get((_frame(parent), _frame(child)))

@@ -230,7 +230,7 @@ def test_ply_and_pcd_copy_give_the_same_obstacles(shared_data):
 def test_tilt_laser_bag_scans(shared_data):
     md = build_map_from_log(shared_data / "logs" / "plotjuggler_tilt_laser.bag")
     # the bag's TF tree has no map or odom frame: its root is /tilt_base (the scans' root frame)
-    assert md.frame_id == "laser" or md.frame_id == "tilt_base" or md.frame_id
+    assert md.frame_id == "tilt_base"
     assert len(md.points) > 1000 and np.isfinite(md.points).all()
 
 
