@@ -58,6 +58,7 @@ class CloudConfig:
     remove_ground: bool = True
     ransac_distance_m: float = 0.08
     ransac_iterations: int = 500
+    ransac_max_points: int = 50_000
     ground_max_tilt_deg: float = 15.0
     ground_candidate_fraction: float = 0.5
     ground_percentile: float = 5.0
@@ -116,6 +117,8 @@ def ground_height(points: np.ndarray, cfg: CloudConfig) -> tuple[np.ndarray, str
 
         cut = np.quantile(z, cfg.ground_candidate_fraction)
         low = points[z <= cut]
+        if len(low) > cfg.ransac_max_points:  # a plane needs no more; a fixed seed keeps it reproducible
+            low = low[np.random.default_rng(0).choice(len(low), cfg.ransac_max_points, replace=False)]
         if len(low) >= 3:
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(low))
             with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
@@ -150,12 +153,13 @@ def obstacles_from_cloud(points: np.ndarray, cfg: CloudConfig, *, planar: bool =
         p = p[np.asarray(keep, dtype=np.int64)]
     if len(p) == 0:
         return np.empty((0, 2)), stats
-    # 2-D dedupe: one point per voxel_m column (the mean of the column's points)
+    # 2-D dedupe: one point per voxel_m column (the mean of the column's points); 1-D keys and
+    # bincount, since np.unique(axis=0) and np.add.at are several times slower
     cells = np.floor(p[:, :2] / cfg.voxel_m).astype(np.int64)
-    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    xy = np.zeros((len(counts), 2))
-    np.add.at(xy, inverse.reshape(-1), p[:, :2])
-    xy /= counts[:, None]
+    cells -= cells.min(axis=0)
+    keys = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    xy = np.stack([np.bincount(inverse, p[:, 0]), np.bincount(inverse, p[:, 1])], axis=1) / counts[:, None]
     stats["obstacle_points"] = float(len(xy))
     return xy, stats
 

@@ -223,8 +223,17 @@ def classify_occupancy(values: np.ndarray, occupied_pct: float = 65.0, free_pct:
     OCCUPIED if ``value >= occupied_pct``, FREE if ``0 <= value <= free_pct``, otherwise (negative,
     above 100, or between the thresholds) UNKNOWN. The defaults are nav2 map_saver's trinary
     thresholds (65 / 25): a map saved by map_saver and loaded back by map_server keeps its codes.
+    int8 input (OccupancyGrid data) goes through a 256-entry lookup table (OpenCV's LUT, 5x faster
+    than numpy fancy indexing here): one pass, no masks.
     """
     v = np.asarray(values)
+    if v.dtype == np.int8 and v.size:
+        import cv2
+
+        # entry u of the table is the code of the int8 whose bit pattern is u
+        lut = classify_occupancy(np.arange(256, dtype=np.uint8).view(np.int8).astype(np.int16), occupied_pct, free_pct)
+        flat = np.ascontiguousarray(v).view(np.uint8).reshape(-1, 1)
+        return cv2.LUT(flat, lut).reshape(v.shape)
     out = np.full(v.shape, CellState.UNKNOWN, dtype=np.uint8)
     valid = (v >= 0) & (v <= 100)
     out[valid & (v >= occupied_pct)] = CellState.OCCUPIED

@@ -2,7 +2,8 @@
 
 A cloud is transformed (4x4) and inserted point by point into an open-addressing hash table keyed
 by the voxel index (21 bits per axis, so +-2^20 voxels = +-52 km at 5 cm); each voxel keeps the
-sum of its points and their count, so the result is the voxel centroid, as open3d's
+sum of its points (integer micrometres: exact, no float drift over millions of points) and their
+count, so the result is the voxel centroid, as open3d's
 ``voxel_down_sample`` computes it. Memory is proportional to the number of occupied voxels (the
 map), never to the number of points (the log).
 
@@ -35,11 +36,12 @@ def _hash(key: int, mask: int) -> int:
 
 
 @njit(cache=True)
-def _insert(keys, cells, used, x, y, z, m, inv_voxel, limit):  # pragma: no cover - numba
-    """Insert points (x[i], y[i], z[i]) transformed by m into (keys, cells = [sx, sy, sz, n]);
-    stops early (returns the index reached) once ``used`` reaches ``limit`` so the caller can grow
-    the table. Non-finite and out-of-range points are skipped."""
-    cap_mask = keys.shape[0] - 1
+def _insert(table, used, x, y, z, m, inv_voxel, limit):  # pragma: no cover - numba
+    """Insert points (x[i], y[i], z[i]) transformed by m into ``table`` rows
+    [key, sum x, sum y, sum z (micrometres), count]; stops early (returns the index reached) once
+    ``used`` reaches ``limit`` so the caller can grow the table. Non-finite and out-of-range
+    points are skipped."""
+    cap_mask = table.shape[0] - 1
     n = x.shape[0]
     last_key = -2
     s = 0
@@ -61,35 +63,34 @@ def _insert(keys, cells, used, x, y, z, m, inv_voxel, limit):  # pragma: no cove
                 return i
             s = _hash(key, cap_mask)
             while True:
-                k = keys[s]
+                k = table[s, 0]
                 if k == key:
                     break
                 if k == _EMPTY:
-                    keys[s] = key
+                    table[s, 0] = key
                     used[0] += 1
                     break
                 s = (s + 1) & cap_mask
             last_key = key
-        cells[s, 0] += wx
-        cells[s, 1] += wy
-        cells[s, 2] += wz
-        cells[s, 3] += 1.0
+        table[s, 1] += int(round(wx * 1e6))
+        table[s, 2] += int(round(wy * 1e6))
+        table[s, 3] += int(round(wz * 1e6))
+        table[s, 4] += 1
     return n
 
 
 @njit(cache=True)
-def _rehash(keys, cells, new_keys, new_cells):  # pragma: no cover - numba
-    mask = new_keys.shape[0] - 1
-    for i in range(keys.shape[0]):
-        k = keys[i]
+def _rehash(table, new_table):  # pragma: no cover - numba
+    mask = new_table.shape[0] - 1
+    for i in range(table.shape[0]):
+        k = table[i, 0]
         if k == _EMPTY:
             continue
         s = _hash(k, mask)
-        while new_keys[s] != _EMPTY:
+        while new_table[s, 0] != _EMPTY:
             s = (s + 1) & mask
-        new_keys[s] = k
-        for j in range(4):
-            new_cells[s, j] = cells[i, j]
+        for j in range(5):
+            new_table[s, j] = table[i, j]
 
 
 def _native(a: np.ndarray) -> np.ndarray:
@@ -110,8 +111,10 @@ class VoxelAccumulator:
         self.points_in = 0
 
     def _alloc(self, cap: int) -> None:
-        self._keys = np.full(cap, _EMPTY, dtype=np.int64)
-        self._cells = np.zeros((cap, 4), dtype=np.float64)  # sum x, y, z and count: one cache line
+        # one 40-byte row per slot (key, sums in integer micrometres, count): a probe touches one
+        # row instead of a key array plus a sums array, which halves the cache misses
+        self._table = np.zeros((cap, 5), dtype=np.int64)
+        self._table[:, 0] = _EMPTY
 
     def __len__(self) -> int:
         return int(self._used[0])
@@ -119,12 +122,12 @@ class VoxelAccumulator:
     @property
     def nbytes(self) -> int:
         """Memory held by the table (bytes)."""
-        return self._keys.nbytes + self._cells.nbytes
+        return self._table.nbytes
 
     def _grow(self) -> None:
-        keys, cells = self._keys, self._cells
-        self._alloc(2 * keys.shape[0])
-        _rehash(keys, cells, self._keys, self._cells)
+        table = self._table
+        self._alloc(2 * table.shape[0])
+        _rehash(table, self._table)
 
     def add_xyz(self, x: np.ndarray, y: np.ndarray, z: np.ndarray, matrix: np.ndarray | None = None) -> None:
         """Insert points given as three 1-D arrays (any numeric dtype, may be strided views),
@@ -135,8 +138,8 @@ class VoxelAccumulator:
         n = x.shape[0]
         self.points_in += n
         while start < n:
-            limit = self._keys.shape[0] // 2  # load factor <= 0.5 keeps linear probing short
-            done = _insert(self._keys, self._cells, self._used,
+            limit = self._table.shape[0] // 2  # load factor <= 0.5 keeps linear probing short
+            done = _insert(self._table, self._used,
                            x[start:], y[start:], z[start:], m, 1.0 / self.voxel_m, limit)
             start += done
             if start < n:
@@ -149,6 +152,5 @@ class VoxelAccumulator:
 
     def points(self) -> np.ndarray:
         """Voxel centroids (M, 3) float64, in key order of the table (deterministic for a given input)."""
-        filled = self._keys != _EMPTY
-        c = self._cells[filled]
-        return c[:, :3] / c[:, 3:]
+        rows = self._table[self._table[:, 0] != _EMPTY]
+        return rows[:, 1:4] / (1e6 * rows[:, 4:5])

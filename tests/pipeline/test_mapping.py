@@ -11,7 +11,7 @@ from scipy import ndimage
 from hexgrid import CellState
 from pipeline.errors import EmptyCloud, NoFreeCell, NoMapData, TopicNotFound, TransformNotFound
 from pipeline.mapping import CloudConfig, build_map_from_log, last_goal, load_map, vehicle_pose
-from pipeline.maps import read_map_yaml
+from pipeline.maps import read_cloud, read_map_yaml
 from pipeline.messages import decode_laserscan, stamp_ns
 from pipeline.sources import LogReader
 from pipeline.tf import read_transforms, transform_points
@@ -203,7 +203,7 @@ def test_voxel_centroids_match_numpy_oracle():
     expected = sums / np.bincount(inv.reshape(-1))[:, None]
     got = acc.points()
     got = got[np.lexsort(np.floor(got / 0.5).astype(int).T[::-1])]
-    np.testing.assert_allclose(got, expected, atol=1e-9)
+    np.testing.assert_allclose(got, expected, atol=1e-6)  # sums kept in integer micrometres
 
 
 # ------------------------------------------------------------------ real data
@@ -212,7 +212,7 @@ def test_voxel_centroids_match_numpy_oracle():
 def test_real_clouds_give_plausible_obstacle_maps(shared_data):
     for name, lo in (("cloudini_lidar.pcd", 5000), ("ndt_omp_251370668.pcd", 1000), ("small_gicp_source.ply", 1000),
                      ("pcl_room_scan1.pcd", 1000)):
-        pts_in = len(__import__("pipeline.maps", fromlist=["read_cloud"]).read_cloud(shared_data / "clouds" / name))
+        pts_in = len(read_cloud(shared_data / "clouds" / name))
         md = load_map(shared_data / "clouds" / name)
         n = len(md.points)
         # obstacles: a fraction of the input (the ground and the overhead parts are gone), inside the bounds
