@@ -10,9 +10,10 @@ Prints one table per part, each with a same-process baseline:
    open3d path (per-field ``np.frombuffer`` decode, numpy transform, open3d ``voxel_down_sample``
    of the accumulated cloud after each message).
 2. OccupancyGrid 4000 x 4000 -> OccupancyRaster, against a memcpy of the int8 data.
-3. A generated ~1 GB MCAP of PointCloud2 sweeps (in /tmp, deleted afterwards): peak RSS of a
-   subprocess running ``build_map_from_log`` on it, against a subprocess that only imports the
-   same modules and one that holds the whole log's cloud data in memory (the bound we avoid).
+3. A generated ~1 GB MCAP of PointCloud2 sweeps (in /tmp, deleted afterwards): peak RSS (VmHWM)
+   of a subprocess running ``build_map_from_log`` on it (voxel 10 cm), against a subprocess that
+   only imports the same modules and one that holds the whole log's cloud points in memory (as
+   float32: the bound streaming avoids).
 """
 
 from __future__ import annotations
@@ -158,7 +159,7 @@ def bench_occupancygrid(size: int, repeats: int) -> None:
 
 
 _CHILD = """
-import resource, sys, time
+import sys, time
 sys.path.insert(0, {repo!r})
 from pipeline.mapping import build_map_from_log, CloudConfig
 mode = {mode!r}
@@ -173,7 +174,9 @@ elif mode == "hold":  # the bound we avoid: every cloud's points in memory at on
     info = f"{{sum(len(c) for c in clouds)}} points held"
 else:
     info = "imports only"
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, time.perf_counter() - t0, info)
+# VmHWM (peak RSS of this process image): unlike ru_maxrss it is not inherited across fork+exec
+hwm_kb = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+print(hwm_kb, time.perf_counter() - t0, info)
 """
 
 
@@ -221,9 +224,11 @@ def main() -> None:
     ap.add_argument("--grid", type=int, default=4000)
     ap.add_argument("--log-gb", type=float, default=1.0)
     ap.add_argument("--skip-log", action="store_true")
+    ap.add_argument("--only-log", action="store_true")
     a = ap.parse_args()
-    bench_pointcloud2(a.clouds, a.points, a.repeats)
-    bench_occupancygrid(a.grid, a.repeats)
+    if not a.only_log:
+        bench_pointcloud2(a.clouds, a.points, a.repeats)
+        bench_occupancygrid(a.grid, a.repeats)
     if not a.skip_log:
         bench_memory(a.log_gb, a.points)
 
