@@ -178,3 +178,14 @@ def test_poses(ros):
 @given(st.floats(-math.pi + 1e-6, math.pi), st.floats(0.1, 10))
 def test_yaw_of_quaternion_unnormalised(yaw, scale):
     assert yaw_of_quaternion(0, 0, scale * math.sin(yaw / 2), scale * math.cos(yaw / 2)) == pytest.approx(yaw, abs=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.integers(-128, 127), min_size=1, max_size=300), st.integers(0, 100), st.integers(0, 100))
+def test_occupancy_lut_equals_masks(values, a, b):
+    """The int8 lookup-table path equals the plain comparison rule for every value and threshold."""
+    from pipeline.maps import classify_occupancy
+
+    occ, free = max(a, b), min(a, b)
+    v = np.array(values, dtype=np.int8)
+    np.testing.assert_array_equal(classify_occupancy(v, occ, free), classify_occupancy(v.astype(np.int16), occ, free))
