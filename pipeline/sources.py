@@ -8,13 +8,15 @@ Accepted inputs:
 - a bare rosbag2 ``.db3`` or ``.mcap`` storage file: rosbags opens storage files directly (topics
   and types come from the sqlite ``topics`` table / the MCAP channels), so a ``<name>.metadata.yaml``
   beside it is not needed and the input is never copied or modified;
-- ROS 1 ``.bag`` files (v2.0).
+- ROS 1 ``.bag`` files (v2.0); a bag whose record layout rosbags rejects (the ``AssertionError``
+  of some 2010-era writers' index records) is read chunk by chunk by
+  :class:`pipeline.ros1_chunks.Ros1ChunkReader`.
 
 Messages come out of :meth:`LogReader.messages` as a one-pass iterator of :class:`LogMessage`
 ``(topic, msgtype, log_time_ns, msg)`` in log-time order. Message types are ROS 2 style names
 (``sensor_msgs/msg/LaserScan``; ROS 1 types are normalised the same way by rosbags). Every failure
-of rosbags while opening, iterating or deserialising (including the ``AssertionError`` that some
-2010-era ROS 1 bags trigger) becomes a one-line :class:`~pipeline.errors.CorruptLog`.
+of rosbags (or of the fallback) while opening, iterating or deserialising becomes a one-line
+:class:`~pipeline.errors.CorruptLog`.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import Any
 from rosbags.highlevel import AnyReader
 
 from .errors import AmbiguousTopic, CorruptLog, InputNotFound, TopicNotFound, UnsupportedInput
+from .ros1_chunks import Ros1ChunkReader
 from .ros_mcap import typestore
 
 #: Message kinds hexpath consumes, with the message types (ROS 2 names) that carry each.
@@ -130,9 +133,17 @@ class LogReader:
         if self._reader is not None:
             return
         try:
-            reader = AnyReader([self._storage], default_typestore=typestore())
+            reader: AnyReader | Ros1ChunkReader = AnyReader([self._storage], default_typestore=typestore())
             reader.open()
-        except Exception as exc:  # rosbags raises many kinds (ReaderError, AssertionError, struct.error, ...)
+        except AssertionError as exc:
+            if self._storage.suffix.lower() != ".bag":
+                raise CorruptLog(self.path, _one_line(exc)) from exc
+            # rosbags asserts on index records of some early ROS 1 writers: read the chunks directly
+            try:
+                reader = Ros1ChunkReader(self._storage)
+            except Exception as exc2:
+                raise CorruptLog(self.path, f"{_one_line(exc)}; chunk-by-chunk fallback: {_one_line(exc2)}") from exc2
+        except Exception as exc:  # rosbags raises many kinds (ReaderError, struct.error, KeyError, ...)
             raise CorruptLog(self.path, _one_line(exc)) from exc
         self._reader = reader
 
@@ -145,7 +156,7 @@ class LogReader:
                 pass
 
     @property
-    def _r(self) -> AnyReader:
+    def _r(self) -> AnyReader | Ros1ChunkReader:
         if self._reader is None:
             self.open()
         assert self._reader is not None

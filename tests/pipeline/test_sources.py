@@ -78,10 +78,27 @@ def test_ros1_tf_and_scan_frames(shared_data):
         assert m.msg.header.frame_id == "/laser" and len(m.msg.ranges) == 1078
 
 
-def test_scan_tools_2010_bag_is_a_clean_error(shared_data):
+def test_scan_tools_2010_bag_is_read_by_the_chunk_fallback(shared_data):
+    """rosbags asserts on this bag's 20-byte index entries; the chunk reader reads all 360 scans."""
+    path = shared_data / "logs" / "scan_tools_laser_scan_matcher_demo.bag"
+    with LogReader(path) as log:
+        assert [(t.topic, t.msgtype, t.count) for t in log.topics()] == [("/scan", "sensor_msgs/msg/LaserScan", 360)]
+        msgs = list(log.messages())
+        assert (log.end_time_ns - log.start_time_ns) / 1e9 == pytest.approx(35.8, abs=0.2)
+    assert len(msgs) == 360 and np.all(np.diff([m.log_time_ns for m in msgs]) >= 0)
+    scan = msgs[0].msg
+    assert scan.header.frame_id == "/laser" and len(scan.ranges) == 681
+    assert scan.range_max == pytest.approx(5.6) and scan.angle_min == pytest.approx(-2.086, abs=1e-3)
+
+
+def test_scan_tools_bag_truncated_is_a_clean_error(shared_data, tmp_path):
+    p = tmp_path / "cut.bag"
+    data = (shared_data / "logs" / "scan_tools_laser_scan_matcher_demo.bag").read_bytes()
+    p.write_bytes(data[:13] + b"\x00" * 200)  # header destroyed
     with pytest.raises(CorruptLog) as e:
-        LogReader(shared_data / "logs" / "scan_tools_laser_scan_matcher_demo.bag").open()
-    assert "\n" not in str(e.value) and "record layout" in str(e.value)
+        with LogReader(p) as log:
+            list(log.messages())
+    assert "\n" not in str(e.value)
 
 
 def test_find_topic(shared_data):
