@@ -13,7 +13,8 @@ drive recorded without localisation, only ``odom -> base_link``) falls back to `
 with neither uses the root of the first sensor frame's TF tree (the sensor frame itself when the
 log has no TF; every message must then share it). MapData records the frame used.
 
-Clouds (PointCloud2, .pcd/.ply): each cloud is transformed at its header stamp into the map frame
+Clouds (PointCloud2, .pcd/.ply): each cloud is transformed at its header stamp (the log time when
+the stamp is zero) into the map frame
 and accumulated into voxels (:class:`~pipeline.voxels.VoxelAccumulator`, bounded by the map, not
 the log). Then the ground is removed: a RANSAC plane (open3d ``segment_plane``) fitted to the
 lowest points, required to be within ``ground_max_tilt_deg`` of horizontal; points whose height
@@ -196,7 +197,7 @@ def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, fra
     last_stamp = None
     for m in log.messages([topic]):
         header = m.msg.header
-        t = stamp_ns(header)
+        t = stamp_ns(header) or m.log_time_ns  # some drivers leave the stamp zero: use the log time
         sensor = str(header.frame_id).lstrip("/")
         if frame is None:  # no map/odom frame: the root of the sensor's TF tree (or the sensor frame)
             frame = buf.root(sensor)
@@ -322,10 +323,9 @@ def vehicle_pose(
             t = time_ns if time_ns is not None else buf.latest_time_ns(target, base_frame)
             x, y, yaw = buf.pose_2d(target, base_frame, t)
             return StampedPose2D(x, y, yaw, target, int(t))
-        odom = log.find_topics("odometry")
-        if odom:
+        if log.find_topics("odometry"):
             best = None
-            for m in log.messages([odom[0].topic]):
+            for m in log.messages([log.find_topic("odometry")]):  # AmbiguousTopic if several
                 if time_ns is not None and m.log_time_ns > time_ns:
                     break
                 best = m

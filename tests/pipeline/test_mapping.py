@@ -10,7 +10,7 @@ from scipy import ndimage
 
 from hexgrid import CellState
 from pipeline.errors import EmptyCloud, NoFreeCell, NoMapData, TopicNotFound, TransformNotFound
-from pipeline.mapping import CloudConfig, build_map_from_log, last_goal, load_map, vehicle_pose
+from pipeline.mapping import CloudConfig, build_map_from_log, last_goal, load_map, obstacles_from_cloud, vehicle_pose
 from pipeline.maps import read_cloud, read_map_yaml
 from pipeline.messages import decode_laserscan, stamp_ns
 from pipeline.sources import LogReader
@@ -304,3 +304,30 @@ def test_olin_scans_line_up_with_the_map(shared_data):
     assert whole >= 0.5
     p = vehicle_pose(shared_data / "logs" / f"{MAC}.db3")
     assert p.frame_id == "odom" and p.stamp_ns == pytest.approx(1663967421.7 * S, abs=0.1 * S)
+
+
+def test_statistical_outlier_removal():
+    rng = np.random.default_rng(5)
+    wall = np.c_[rng.uniform(0, 4, 2000), np.full(2000, 1.0), rng.uniform(0.3, 1.5, 2000)]
+    stray = np.array([[2.0, -3.0, 1.0], [-2.0, 4.0, 0.8], [3.0, 3.0, 1.2]])  # isolated returns
+    pts = np.concatenate([wall, stray])
+    cfg = CloudConfig(remove_ground=False)
+    kept, _ = obstacles_from_cloud(pts, cfg)
+    assert np.sum(np.abs(kept[:, 1] - 1.0) > 0.5) == 3
+    cleaned, _ = obstacles_from_cloud(pts, CloudConfig(remove_ground=False, outlier_neighbours=10))
+    assert np.all(np.abs(cleaned[:, 1] - 1.0) < 0.1) and len(cleaned) > 0.9 * (len(kept) - 3)
+
+
+def test_empty_log_has_no_map(ros, tmp_path):
+    with pytest.raises(NoMapData, match="the log has no topics"):
+        build_map_from_log(ros.write_mcap(tmp_path / "e.mcap", []))
+
+
+def test_vehicle_pose_from_odometry_only_log(shared_data):
+    """robot_localization_test1.bag has no TF: the last Odometry message is the pose."""
+    path = shared_data / "logs" / "robot_localization_test1.bag"
+    p = vehicle_pose(path)
+    with LogReader(path) as log:
+        *_, last = log.messages(["/husky_velocity_controller/odom"])
+    assert (p.x, p.y, p.frame_id) == (last.msg.pose.pose.position.x, last.msg.pose.pose.position.y, "odom")
+    assert last_goal(shared_data / "logs" / "reductstore_nissan_demo.mcap") is None
