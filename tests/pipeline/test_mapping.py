@@ -49,7 +49,6 @@ def cloud_log(ros, tmp_path, *, map_frame=True, nan_only=False, n_clouds=8):
     m_o = se3(1.0, -0.5, 0.0, 0.3)
     b_l = se3(0.2, 0.0, 1.5, math.pi / 2)
     msgs = []
-    root = "map" if map_frame else "odom"
     if map_frame:
         msgs.append(("/tf_static", "tf2_msgs/msg/TFMessage", 0, ros.tf_message(ros.transform("map", "odom", 0, 1.0, -0.5, 0.3))))
     msgs.append(("/tf_static", "tf2_msgs/msg/TFMessage", 0,
@@ -65,7 +64,7 @@ def cloud_log(ros, tmp_path, *, map_frame=True, nan_only=False, n_clouds=8):
         msgs.append(("/tf", "tf2_msgs/msg/TFMessage", t, ros.tf_message(ros.transform("odom", "base_link", t, x, y, yaw))))
     for i in range(n_clouds):
         t = int((0.3 + 0.45 * i) * S)  # between TF samples: exercises interpolation
-        x, y, yaw = odom_pose(t)  # TF interpolates linearly: exact only at samples, so use the lerp
+        # the buffer interpolates linearly between TF samples, so the truth is the lerp, not the curve
         k = t // (4 * S // 10)
         t0, t1 = k * 4 * S // 10, (k + 1) * 4 * S // 10
         p0, p1 = np.array(odom_pose(t0)), np.array(odom_pose(t1))
@@ -75,11 +74,11 @@ def cloud_log(ros, tmp_path, *, map_frame=True, nan_only=False, n_clouds=8):
         if nan_only:
             local = np.full_like(local[:10], np.nan)
         msgs.append(("/points", "sensor_msgs/msg/PointCloud2", t, ros.pointcloud2(local, t, "lidar", **LAYOUTS[i % 4])))
-    return ros.write_mcap(tmp_path / "clouds.mcap", msgs), world, root, m_o
+    return ros.write_mcap(tmp_path / "clouds.mcap", msgs), world, m_o
 
 
 def test_clouds_with_tf_give_the_obstacles(ros, tmp_path):
-    path, world, _, _ = cloud_log(ros, tmp_path)
+    path, world, _ = cloud_log(ros, tmp_path)
     md = build_map_from_log(path, config=CloudConfig(voxel_m=0.05))
     assert md.frame_id == "map" and md.raster is None and md.stats["ground_ransac"] == 1.0
     p = md.points
@@ -91,7 +90,7 @@ def test_clouds_with_tf_give_the_obstacles(ros, tmp_path):
 
 
 def test_odom_fallback_without_map_frame(ros, tmp_path):
-    path, world, _, m_o = cloud_log(ros, tmp_path, map_frame=False)
+    path, world, m_o = cloud_log(ros, tmp_path, map_frame=False)
     md = build_map_from_log(path)
     assert md.frame_id == "odom"
     # the wall x=5 in map is the line through m_o^-1 in odom
