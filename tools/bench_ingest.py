@@ -9,7 +9,8 @@ Prints one table per part, each with a same-process baseline:
    in points per second, against (a) a raw memcpy of the same buffers and (b) the obvious numpy +
    open3d path (per-field ``np.frombuffer`` decode, numpy transform, open3d ``voxel_down_sample``
    of the accumulated cloud after each message).
-2. OccupancyGrid 4000 x 4000 -> OccupancyRaster, against a memcpy of the int8 data.
+2. OccupancyGrid 4000 x 4000 -> OccupancyRaster (and on to hexgrid's inflated hex grid), against a
+   memcpy of the int8 data.
 3. A generated ~1 GB MCAP of PointCloud2 sweeps (in /tmp, deleted afterwards): peak RSS (VmHWM)
    of a subprocess running ``build_map_from_log`` on it (voxel 10 cm), against a subprocess that
    only imports the same modules and one that holds the whole log's cloud points in memory (as
@@ -150,12 +151,17 @@ def bench_occupancygrid(size: int, repeats: int) -> None:
         origin=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=-100.0, y=-100.0, z=0.0),
                                            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
     msg = T["nav_msgs/msg/OccupancyGrid"](header=_header(0, "map"), info=info, data=data)
+    from hexgrid import Layout, Obstacles, inflate
+
+    layout = Layout(0.5)  # r_c 0.5 m (r_min 1.66 m): 200 m x 200 m -> ~46k cells
     t_ours = median_time(lambda: decode_occupancygrid(msg), repeats)
     t_copy = median_time(lambda: np.copy(data), repeats)
-    print(f"\n## OccupancyGrid {size}x{size} -> OccupancyRaster")
+    t_hex = median_time(lambda: inflate(Obstacles.from_raster(decode_occupancygrid(msg)), layout, 1.0), repeats)
+    print(f"\n## OccupancyGrid {size}x{size} (0.05 m) -> OccupancyRaster -> inflated hex grid")
     print(f"{'path':42s} {'time s':>8s} {'x memcpy':>9s}")
     print(f"{'memcpy of the int8 data (baseline)':42s} {t_copy:8.4f} {1.0:9.1f}")
     print(f"{'decode_occupancygrid':42s} {t_ours:8.4f} {t_ours / t_copy:9.1f}")
+    print(f"{'... + hexgrid inflate (r_c 0.5, radius 1 m)':42s} {t_hex:8.4f} {t_hex / t_copy:9.1f}")
 
 
 _CHILD = """
