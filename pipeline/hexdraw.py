@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexgrid import CellState, HexGrid, Layout, OccupancyRaster
-from planner.results import TRACE_COLOURS, SearchTrace, TraceState
+from planner.results import TRACE_COLOURS, Endpoint, SearchTrace, TraceState
 
 __all__ = [
     "UNKNOWN_CLASS",
@@ -91,3 +91,15 @@ def raster_points(raster: OccupancyRaster, state: CellState = CellState.OCCUPIED
     rows, cols = np.nonzero(raster.states == state)
     frame = (np.stack([cols, rows], axis=1) + 0.5) * raster.resolution_m
     return raster.frame_to_world(frame)
+
+
+def endpoint_pose(layout: Layout, ep: Endpoint) -> tuple[np.ndarray, float | None]:
+    """Where to draw a start or goal: its pose (or its cell's centre) and its yaw (the pose's, else
+    the direction constraint's, else None)."""
+    if ep.pose is not None:
+        xy = np.array([ep.pose.x, ep.pose.y])
+    else:
+        xy = layout.cell_to_world(np.array([ep.cell]))[0]
+    yaw = ep.pose.yaw if ep.pose is not None and ep.pose.yaw is not None else (
+        None if ep.direction is None else float(layout.direction_angle(ep.direction)))
+    return xy, yaw

@@ -22,7 +22,7 @@ from hexgrid.grid import CellState
 from planner.results import PlanResult, TraceState
 
 from .atomic import atomic_output
-from .hexdraw import UNKNOWN_CLASS, class_colour, curvature_colours, grid_classes, trace_classes
+from .hexdraw import UNKNOWN_CLASS, class_colour, curvature_colours, endpoint_pose, grid_classes, trace_classes
 
 __all__ = ["GRID_PATH_COLOUR", "SMOOTH_PATH_COLOUR", "Picture", "render_plan", "write_plan_png", "write_png"]
 
@@ -130,12 +130,7 @@ def _draw_points(img: np.ndarray, pic: Picture, points: np.ndarray) -> None:
 
 def _draw_endpoint(img, pic: Picture, result: PlanResult, ep, state: TraceState) -> None:
     layout = result.grid.layout
-    if ep.pose is not None:
-        xy = np.array([ep.pose.x, ep.pose.y])
-    else:
-        xy = layout.cell_to_world(np.array([ep.cell]))[0]
-    yaw = ep.pose.yaw if ep.pose is not None and ep.pose.yaw is not None else (
-        None if ep.direction is None else float(layout.direction_angle(ep.direction)))
+    xy, yaw = endpoint_pose(layout, ep)
     colour = _bgr(class_colour(state))
     p = pic.to_pixel(xy)[0]
     radius = max(3.0, 0.35 * layout.r_c * pic.px_per_m)

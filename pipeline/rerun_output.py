@@ -32,7 +32,7 @@ from hexgrid import HexGrid, OccupancyRaster
 from planner.results import PlanResult, TraceState
 
 from .atomic import atomic_path
-from .hexdraw import class_colour, curvature_colours, grid_classes, raster_points, trace_classes
+from .hexdraw import class_colour, curvature_colours, endpoint_pose, grid_classes, raster_points, trace_classes
 
 __all__ = [
     "NullRerunOutput",
@@ -167,12 +167,7 @@ def log_endpoints(rec: rr.RecordingStream, result: PlanResult, *, static: bool =
     for name, ep, state in (("start", result.start, TraceState.START), ("goal", result.goal, TraceState.TARGET)):
         if ep is None:
             continue
-        if ep.pose is not None:
-            xy = np.array([ep.pose.x, ep.pose.y])
-        else:
-            xy = layout.cell_to_world(np.array([ep.cell]))[0]
-        yaw = ep.pose.yaw if ep.pose is not None and ep.pose.yaw is not None else (
-            None if ep.direction is None else float(layout.direction_angle(ep.direction)))
+        xy, yaw = endpoint_pose(layout, ep)
         colour = class_colour(state)
         if yaw is None:
             rec.log(f"world/plan/{name}", rr.Points2D([xy], radii=0.4 * layout.r_c, colors=colour,
