@@ -191,11 +191,14 @@ def _map_frame(buf: TransformBuffer, requested: str | None) -> str | None:
 
 
 def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, frame: str | None,
-                cfg: CloudConfig) -> tuple[VoxelAccumulator, str, int | None]:
-    """Second pass: every cloud/scan on ``topic`` into voxels in ``frame``."""
+                cfg: CloudConfig, at_time_ns: int | None = None) -> tuple[VoxelAccumulator, str, int | None]:
+    """Second pass: every cloud/scan on ``topic`` logged at or before ``at_time_ns`` (default: all)
+    into voxels in ``frame``."""
     acc = VoxelAccumulator(cfg.voxel_m)
     last_stamp = None
     for m in log.messages([topic]):
+        if at_time_ns is not None and m.log_time_ns > at_time_ns:
+            break  # messages come in log-time order: the map as it stood at at_time_ns
         header = m.msg.header
         t = stamp_ns(header) or m.log_time_ns  # some drivers leave the stamp zero: use the log time
         sensor = str(header.frame_id).lstrip("/")
@@ -236,8 +239,9 @@ def build_map_from_log(
     frame: str | None = None,
     config: CloudConfig | None = None,
 ) -> MapData:
-    """A map from a log: the OccupancyGrid at ``at_time_ns`` (default the latest), else all
-    PointCloud2 clouds, else all LaserScans, accumulated in the map frame (module doc).
+    """A map from a log: the OccupancyGrid at ``at_time_ns`` (default the latest), else the
+    PointCloud2 clouds, else the LaserScans logged up to ``at_time_ns`` (default all), accumulated
+    in the map frame (module doc).
 
     Naming a topic selects that source. Raises TopicNotFound / AmbiguousTopic, NoMapData,
     TransformNotFound, EmptyCloud, NoFreeCell, CorruptLog, MessageFormatError.
@@ -264,7 +268,7 @@ def build_map_from_log(
         else:
             raise NoMapData(path, [(t.topic, t.msgtype) for t in log.topics()])
         buf = read_transforms(log, cfg.tf_tolerance_ns)
-        acc, used_frame, stamp = _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg)
+        acc, used_frame, stamp = _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg, at_time_ns)
         md = _points_map(acc.points(), cfg, f"{source}:{topic}", used_frame, stamp, planar=(kind == "scan"))
         md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
         return md

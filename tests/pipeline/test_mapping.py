@@ -89,6 +89,19 @@ def test_clouds_with_tf_give_the_obstacles(ros, tmp_path):
     assert md.bounds == pytest.approx((-6, -6, 6, 6), abs=0.1)
 
 
+def test_clouds_accumulate_only_up_to_the_requested_time(ros, tmp_path):
+    """Replay builds the map as it stood at each update: clouds logged later must not leak in."""
+    path, _, _ = cloud_log(ros, tmp_path)
+    cfg = CloudConfig(voxel_m=0.05)
+    first = build_map_from_log(path, config=cfg, at_time_ns=int(0.3 * S))  # the first cloud only
+    three = build_map_from_log(path, config=cfg, at_time_ns=int(1.2 * S))  # clouds at 0.3, 0.75, 1.2 s
+    every = build_map_from_log(path, config=cfg)
+    assert first.stats["points_in"] < three.stats["points_in"] < every.stats["points_in"]
+    assert first.stamp_ns == int(0.3 * S) and three.stamp_ns == int(1.2 * S)
+    with pytest.raises(EmptyCloud):
+        build_map_from_log(path, config=cfg, at_time_ns=int(0.1 * S))  # before the first cloud
+
+
 def test_odom_fallback_without_map_frame(ros, tmp_path):
     path, world, m_o = cloud_log(ros, tmp_path, map_frame=False)
     md = build_map_from_log(path)
