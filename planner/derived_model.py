@@ -1,0 +1,185 @@
+"""Motion models from derived windows, automaton minimisation and ``model = "auto"`` (issue 10).
+
+A derived rule (planner.windows.WindowTable, n cells) becomes a turn-history automaton with
+motion_model's generic builder (state = last direction + last n - 3 turns); many histories are
+equivalent (they admit the same futures at the same costs), so the automaton is minimised by
+partition refinement (Moore's algorithm), which keeps the accepted language and the costs.
+
+``model = "auto"`` resolves by rho = r_min / r_c: the paper's c3 model up to
+:data:`planner.primitive_costs.C3_RATIO`, a derived model above it (shipped table of
+planner.derived_tables when there is one, else derived in-process, or from a caller-supplied
+table, e.g. pipeline.window_cache's disk cache).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from .derived_tables import SHIPPED_TABLES
+from .motion_model import MotionModel, c3_model, window_model
+from .primitive_costs import C3_RATIO
+from .windows import (
+    DERIVATION_VERSION,
+    MAX_WINDOW_CELLS,
+    MIN_WINDOW_CELLS,
+    WindowDerivationError,
+    WindowTable,
+    _Deriver,
+    _check_rho,
+)
+
+
+def minimise(model: MotionModel) -> MotionModel:
+    """The minimal automaton equivalent to ``model``: states merged when they have the same last
+    direction and, for every continuation, the same admissibility and step costs.
+
+    The last direction is kept distinct so that goal headings and traces still work. Returns a new
+    MotionModel (same name, window length and language); each merged state keeps the label of its
+    first member.
+    """
+    ns = model.next_state
+    a = model.n_states
+    # initial partition: what a state emits on one step (admissible directions, costs, heading)
+    keys = [(int(model.last_direction[s]), tuple(ns[s] >= 0), tuple(model.step_kappa[s].round(12))) for s in range(a)]
+    cls = _relabel(keys)
+    while True:
+        nxt = np.where(ns >= 0, cls[np.maximum(ns, 0)], -1)
+        refined = _relabel([(int(cls[s]), tuple(nxt[s])) for s in range(a)])
+        if refined.max() == cls.max():
+            break
+        cls = refined
+    n_cls = int(cls.max()) + 1
+    rep = np.full(n_cls, a, dtype=np.int64)
+    np.minimum.at(rep, cls, np.arange(a))
+    # keep motion_model's numbering (by last direction, then history) through the representatives
+    order = np.argsort(rep, kind="stable")
+    new_of_cls = np.empty(n_cls, dtype=np.int32)
+    new_of_cls[order] = np.arange(n_cls, dtype=np.int32)
+    reps = rep[order]
+    nxt_rep = ns[reps]
+    return MotionModel(
+        name=model.name,
+        next_state=np.where(nxt_rep >= 0, new_of_cls[cls[np.maximum(nxt_rep, 0)]], -1).astype(np.int32),
+        step_kappa=model.step_kappa[reps].copy(),
+        last_direction=model.last_direction[reps].copy(),
+        initial_state=int(new_of_cls[cls[model.initial_state]]),
+        heading_states=new_of_cls[cls[model.heading_states]].astype(np.int32),
+        history_cells=model.history_cells,
+        labels=tuple(model.labels[int(r)] for r in reps),
+    )
+
+
+def _relabel(keys: list) -> np.ndarray:
+    """Class index per state, numbered by first appearance."""
+    ids: dict = {}
+    return np.array([ids.setdefault(k, len(ids)) for k in keys], dtype=np.int64)
+
+
+def table_model(table: WindowTable, *, minimal: bool = True) -> MotionModel:
+    """The motion model of a derived rule (state = last direction + last n - 3 turns), minimised
+    unless ``minimal`` is False. Step costs are the windows' median |kappa| x r_min."""
+    model = window_model(f"derived(rho={table.rho:g},n={table.n})", table.n - 2, table.admits, table.cost)
+    return minimise(model) if minimal else model
+
+
+def can_turn(model: MotionModel) -> bool:
+    """True when the automaton can leave a straight run in direction 0 and reach a straight run in
+    direction 1 (by symmetry: turn any way, any number of times). A rule that cannot is useless."""
+    target = int(model.heading_states[1])
+    seen = {int(model.heading_states[0])}
+    todo = list(seen)
+    while todo:
+        s = todo.pop()
+        for t in model.next_state[s]:
+            t = int(t)
+            if t >= 0 and t not in seen:
+                if t == target:
+                    return True
+                seen.add(t)
+                todo.append(t)
+    return False
+
+
+def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW_CELLS) -> WindowTable:
+    """The derived rule at rho: for the given ``n``, or the smallest n in
+    [MIN_WINDOW_CELLS, max_cells] whose rule can turn (:func:`can_turn`) and is closed (every
+    (n+1)-cell candidate feasible); when none is closed, the largest n that can turn.
+
+    Raises WindowDerivationError when no n up to ``max_cells`` gives a rule that can turn (rho too
+    large for this derivation) and ValueError for a bad rho or n.
+    """
+    r = _check_rho(rho)
+    der = _Deriver(r)
+    import time
+
+    t0 = time.perf_counter()
+
+    def table(k: int) -> WindowTable:
+        windows = der.level(k - 2)
+        closed = der.is_closed(k - 2)
+        return WindowTable(r, k, windows, closed=closed, smoother_calls=der.calls, time_s=time.perf_counter() - t0)
+
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+            raise ValueError(f"n must be an integer >= 3, got {n!r}")
+        tab = table(int(n))
+        if not can_turn(table_model(tab)):
+            raise WindowDerivationError(
+                f"at r_min/r_c = {r:g} the derived {n}-cell windows admit no turn (only straight paths)", r, int(n)
+            )
+        return tab
+    best = None
+    for k in range(MIN_WINDOW_CELLS, max_cells + 1):
+        tab = table(k)
+        if can_turn(table_model(tab)):
+            best = tab
+            if tab.closed:
+                return tab
+    if best is None:
+        raise WindowDerivationError(
+            f"r_min/r_c = {r:g} is too large: no derived window rule of {MIN_WINDOW_CELLS}..{max_cells} cells "
+            "admits a turn (only straight paths); use larger cells (grid.r_c >= r_min / "
+            f"{_largest_shipped_rho():g})",
+            r,
+            max_cells,
+        )
+    return best
+
+
+def _largest_shipped_rho() -> float:
+    return max((k[0] for k in SHIPPED_TABLES), default=C3_RATIO)
+
+
+def shipped_table(rho: float) -> WindowTable | None:
+    """The shipped table for exactly this rho (current derivation version), or None."""
+    for (r, n, version), data in SHIPPED_TABLES.items():
+        if version == DERIVATION_VERSION and abs(r - rho) <= 1e-9 * max(1.0, rho):
+            return WindowTable(r, n, dict(data["windows"]), closed=data["closed"])
+    return None
+
+
+@functools.lru_cache(maxsize=16)
+def _derived_model(rho: float) -> MotionModel:
+    tab = shipped_table(rho) or derive_rule(rho)
+    return table_model(tab)
+
+
+def auto_model(
+    rho: float,
+    *,
+    costs: str | Mapping[int, float] = "curvature_penalty",
+    table_source: Callable[[float], WindowTable] | None = None,
+) -> MotionModel:
+    """``model = "auto"``: the paper's c3 model (with cost table ``costs``) when rho <= 3.329, else
+    the minimised model of the derived rule (shipped table, ``table_source(rho)`` when given, e.g.
+    a disk cache, or derived now). Raises WindowDerivationError when rho is too large and
+    ValueError for a bad rho."""
+    r = _check_rho(rho)
+    if r <= C3_RATIO:
+        return c3_model(costs)
+    if table_source is not None and shipped_table(r) is None:
+        return table_model(table_source(r))
+    return _derived_model(r)

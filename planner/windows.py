@@ -1,0 +1,267 @@
+"""Admissible windows of n cells for any ratio rho = r_min / r_c, derived geometrically (issue 10).
+
+The paper's 5-cell rule (case c3) holds for rho <= 3.329 (r_c = apothem). Finer cells (larger
+rho) need longer windows. A *window* is a grid path of n cells, written as its n - 2 turns (units
+of 60 deg, +1 = left). It is **feasible** at rho when a G1 path with |kappa| <= 1/r_min exists
+inside its cells from the first cell's centre, heading along the first step or up to
+``START_HEADING_BAND`` (30 deg) off it, that crosses the far edge of the last cell (the edge a
+straight continuation would cross; the ``exit`` goal of ribbon-and-primitives.md 3.2). The heading
+band is what a sliding window needs: inside a long path the vehicle crosses a window's first
+cell at up to 30 deg off the step direction (a straight line 30 deg off the axis is the zig-zag
+(1,-1,1,...)); with the grid heading alone, no window that starts with a turn is feasible for
+rho >= 5 and finer rules could never turn. At rho = 3.329 the band changes nothing (still the
+paper's 17 windows). We decide feasibility with the ribbon smoother (RibbonDP) on the
+window plus one straight continuation cell, whose portal is exactly that far edge; the smoother's
+path is the window's *witness*, and planner.certify can check it independently.
+
+Derivation is by sub-window pruning: a window of length L is only a candidate when both of its
+(L-1)-cell sub-windows (drop the first or the last turn) are admissible, so a window that ends in
+a pattern the next window could not continue (ribbon-and-primitives.md 3.4: (0,1,1)) is never
+admitted, and the number of smoother calls stays small. Mirror images (all turns negated) are
+feasible together, so only the canonical representative (first non-zero turn positive) is
+planned. Turns of +-2 (120 deg) are candidates only at length 3 and survive only for tiny rho.
+
+The cost of a window is the length-weighted median of |kappa| x r_min of its witness inside its
+own cells (the paper's primitive cost measure, as in planner.primitive_costs).
+
+``n`` is chosen automatically by :func:`choose_window_cells` (smallest n >= 5 whose rule lets a
+vehicle turn 60 deg and drive straight again, and that is *closed*: every (n+1)-cell candidate is
+feasible, so the next longer window forbids nothing more), or given.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hexgrid import DIRECTIONS, Layout
+
+from .errors import PlannerError
+from .primitives import canonical
+from .smoothing import DPSettings, SmoothResult, smooth, weighted_median_abs_kappa
+
+#: Bump whenever the feasibility test or the cost changes: cached tables carry it.
+DERIVATION_VERSION = 1
+#: Smallest window length considered by the automatic choice (the paper's n).
+MIN_WINDOW_CELLS = 5
+#: Largest window length the automatic choice tries.
+MAX_WINDOW_CELLS = 9
+#: Turns tried as single-turn windows (120 deg turns die quickly but are not excluded a priori).
+FIRST_TURNS: tuple[int, ...] = (0, 1, 2)
+#: Turns appended to longer windows: 120 deg turns are infeasible for every rho >= 1.4 R
+#: (ribbon-and-primitives.md 3.4), so longer windows only use them when shorter ones kept them.
+EXTEND_TURNS: tuple[int, ...] = (-2, -1, 0, 1, 2)
+#: RibbonDP passes for the feasibility test: the smoother's defaults, then a finer last resort,
+#: so that a feasible window is rarely lost to the discretisation.
+FEASIBILITY_PASSES: tuple[DPSettings, ...] = (
+    DPSettings(n_samples=5, n_pos=4, n_head=24, n_central=4),
+    DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8),
+    DPSettings(n_samples=11, n_pos=12, n_head=72, n_central=72),
+    DPSettings(n_samples=15, n_pos=16, n_head=96, n_central=96),
+)
+
+#: Largest start heading offset (rad) from the first step direction (see the module doc).
+START_HEADING_BAND = math.radians(30.0)
+#: Start headings tried, grid heading first (the paper's ribbon conditions), then outwards.
+START_HEADING_OFFSETS: tuple[float, ...] = tuple(
+    s * k * START_HEADING_BAND / 3 for k in range(4) for s in ((1,) if k == 0 else (1, -1))
+)
+
+Turns = tuple[int, ...]
+
+
+class WindowDerivationError(PlannerError):
+    """No usable window rule exists for the requested ratio (``rho``) and window lengths (``n``)."""
+
+    def __init__(self, message: str, rho: float, n: int | None = None) -> None:
+        super().__init__(message)
+        self.rho = rho
+        self.n = n
+
+
+def mirror(turns: Iterable[int]) -> Turns:
+    """The window's mirror image (every turn negated)."""
+    return tuple(-int(t) for t in turns)
+
+
+def window_cells(turns: Iterable[int], start_direction: int = 0) -> np.ndarray:
+    """The cells (n, 2) of the window with these n - 2 turns from (0, 0), first step in
+    ``start_direction``."""
+    d = int(start_direction) % 6
+    cells = [np.zeros(2, dtype=np.int64), DIRECTIONS[d].copy()]
+    for t in turns:
+        d = (d + int(t)) % 6
+        cells.append(cells[-1] + DIRECTIONS[d])
+    return np.array(cells, dtype=np.int64)
+
+
+def exit_cells(turns: Iterable[int]) -> np.ndarray:
+    """The window's cells plus the straight continuation cell (n + 1, 2): the smoother's portal
+    into the extra cell is the window's far edge, so ``enter``-ing it is the ``exit`` goal."""
+    c = window_cells(turns)
+    return np.concatenate([c, c[-1:] + (c[-1:] - c[-2:-1])], axis=0)
+
+
+def witness(turns: Iterable[int], rho: float) -> tuple[SmoothResult, float]:
+    """RibbonDP on the window (unit apothem, r_min = rho) with the ``exit`` goal, trying the start
+    headings of :data:`START_HEADING_OFFSETS` in order. Returns (result, start yaw in rad) of the
+    first success, else of the last try; ``ok`` iff the window is feasible (up to the
+    discretisation). The path is in the frame of ``Layout(1.0)`` over :func:`exit_cells`."""
+    cells = exit_cells(turns)
+    res, yaw = None, 0.0
+    for yaw in START_HEADING_OFFSETS:
+        res = smooth(Layout(1.0), cells, float(rho), start_pose=(0.0, 0.0, yaw), passes=FEASIBILITY_PASSES)
+        if res.ok:
+            break
+    return res, yaw
+
+
+def window_cost(res: SmoothResult, rho: float) -> float:
+    """Median |kappa| x r_min of a witness inside the window's own cells (drops the pieces in the
+    continuation cell: the last body arc ends on the far edge, the final piece is the straight
+    extension)."""
+    return float(weighted_median_abs_kappa(res.path.arcs[:-1]) * rho)
+
+
+@dataclass(frozen=True)
+class WindowTable:
+    """The derived rule for one (rho, n): admissible windows of n cells and their costs.
+
+    ``windows`` maps each admissible canonical turn tuple (n - 2 turns, first non-zero turn
+    positive) to its cost (median |kappa| x r_min, in [0, 1]); mirror images are admissible with
+    the same cost. ``closed`` says whether every (n+1)-cell candidate was feasible (None: not
+    checked). ``smoother_calls`` and ``time_s`` describe the derivation.
+    """
+
+    rho: float
+    n: int
+    windows: Mapping[Turns, float]
+    version: int = DERIVATION_VERSION
+    closed: bool | None = None
+    smoother_calls: int = 0
+    time_s: float = 0.0
+    _all: frozenset[Turns] = field(init=False, repr=False, compare=False)
+    _prefixes: frozenset[Turns] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.n < 3:
+            raise ValueError(f"windows have at least 3 cells, got n = {self.n}")
+        for w in self.windows:
+            if len(w) != self.n - 2 or canonical(w) != w:
+                raise ValueError(f"window {w} is not a canonical turn tuple of length {self.n - 2}")
+        full = {w for w in self.windows} | {mirror(w) for w in self.windows}
+        prefixes = {w[:k] for w in full for k in range(len(w) + 1)}
+        object.__setattr__(self, "windows", dict(sorted(self.windows.items())))
+        object.__setattr__(self, "_all", frozenset(full))
+        object.__setattr__(self, "_prefixes", frozenset(prefixes))
+
+    @property
+    def key(self) -> tuple[float, int, int]:
+        """(rho, n, version): what a cached or shipped table is stored under."""
+        return (self.rho, self.n, self.version)
+
+    @property
+    def n_windows(self) -> int:
+        """Number of admissible windows, mirror images counted (17 for the paper's rule)."""
+        return len(self._all)
+
+    def admits(self, turns: Iterable[int]) -> bool:
+        """True for an admissible window, or (shorter) a prefix of one: the start of a path."""
+        t = tuple(int(v) for v in turns)
+        return t in self._all if len(t) == self.n - 2 else t in self._prefixes
+
+    def cost(self, turns: Iterable[int]) -> float:
+        """Cost of an admissible window of n - 2 turns; KeyError for any other."""
+        t = tuple(int(v) for v in turns)
+        if t not in self._all:
+            raise KeyError(f"{t} is not an admissible window at rho = {self.rho:g}, n = {self.n}")
+        return float(self.windows[canonical(t)])
+
+    def admits_path(self, turns: Iterable[int]) -> bool:
+        """True when every n-window of a path's turn sequence is admissible (and a path shorter
+        than a window is a prefix of one)."""
+        t = tuple(int(v) for v in turns)
+        m = self.n - 2
+        if len(t) < m:
+            return self.admits(t)
+        return all(t[k : k + m] in self._all for k in range(len(t) - m + 1))
+
+
+def _check_rho(rho: float) -> float:
+    if isinstance(rho, bool) or not isinstance(rho, (int, float, np.integer, np.floating)):
+        raise ValueError(f"rho = r_min / r_c must be a number, got {rho!r}")
+    r = float(rho)
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"rho = r_min / r_c must be finite and > 0, got {rho!r}")
+    return r
+
+
+def _candidates(prev: frozenset[Turns]) -> list[Turns]:
+    """Canonical windows one turn longer whose two shorter sub-windows are both in ``prev``
+    (``prev`` holds mirror images too)."""
+    out = set()
+    for w in prev:
+        for t in EXTEND_TURNS:
+            cand = (*w, t)
+            if cand[1:] in prev:
+                out.add(canonical(cand))
+    return sorted(out)
+
+
+class _Deriver:
+    """Level-by-level derivation for one rho, memoising the feasibility of every window tried."""
+
+    def __init__(self, rho: float) -> None:
+        self.rho = rho
+        self.calls = 0
+        self.levels: list[dict[Turns, float]] = []  # levels[k]: canonical windows of k + 1 turns
+
+    def _feasible(self, cands: Iterable[Turns]) -> dict[Turns, float]:
+        out = {}
+        for w in cands:
+            self.calls += 1
+            res, _ = witness(w, self.rho)
+            if res.ok:
+                out[w] = window_cost(res, self.rho)
+        return out
+
+    @staticmethod
+    def _full(level: Mapping[Turns, float]) -> frozenset[Turns]:
+        return frozenset(set(level) | {mirror(w) for w in level})
+
+    def level(self, n_turns: int) -> dict[Turns, float]:
+        while len(self.levels) < n_turns:
+            if not self.levels:
+                cands = [(t,) for t in FIRST_TURNS]
+            else:
+                cands = _candidates(self._full(self.levels[-1]))
+            self.levels.append(self._feasible(cands))
+        return self.levels[n_turns - 1]
+
+    def is_closed(self, n_turns: int) -> bool:
+        """Every candidate one turn longer is feasible (the level above is computed as a side
+        effect, which a later call for n + 1 reuses)."""
+        nxt = _candidates(self._full(self.level(n_turns)))
+        return len(self.level(n_turns + 1)) == len(nxt)
+
+
+def derive_windows(rho: float, n: int, *, check_closed: bool = True) -> WindowTable:
+    """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem).
+
+    Returns a WindowTable (costs from the witnesses; ``closed`` filled when ``check_closed``,
+    which costs the (n+1)-level derivation). Raises ValueError for a bad rho or n.
+    """
+    r = _check_rho(rho)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+        raise ValueError(f"n must be an integer >= 3, got {n!r}")
+    t0 = time.perf_counter()
+    der = _Deriver(r)
+    windows = der.level(int(n) - 2)
+    closed = der.is_closed(int(n) - 2) if check_closed else None
+    return WindowTable(
+        rho=r, n=int(n), windows=windows, closed=closed, smoother_calls=der.calls, time_s=time.perf_counter() - t0
+    )
