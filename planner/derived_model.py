@@ -14,6 +14,7 @@ table, e.g. pipeline.window_cache's disk cache).
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -29,6 +30,7 @@ from .windows import (
     WindowTable,
     _Deriver,
     _check_rho,
+    check_n,
 )
 
 
@@ -80,9 +82,73 @@ def _relabel(keys: list) -> np.ndarray:
 
 def table_model(table: WindowTable, *, minimal: bool = True) -> MotionModel:
     """The motion model of a derived rule (state = last direction + last n - 3 turns), minimised
-    unless ``minimal`` is False. Step costs are the windows' median |kappa| x r_min."""
-    model = window_model(f"derived(rho={table.rho:g},n={table.n})", table.n - 2, table.admits, table.cost)
+    unless ``minimal`` is False. Step costs are the windows' median |kappa| x r_min.
+
+    A path that starts without a heading (``initial_state``: cell centre, heading along the first
+    step) must begin with a window feasible from the grid heading (``table.strict``); a path with
+    a start heading begins from the virtual straight history (``heading_states``) and then follows
+    the interior rule, whose windows allow the first cell to be crossed up to 30 deg off the step
+    direction (planner.windows).
+    """
+    name = f"derived(rho={table.rho:g},n={table.n})"
+    model = _with_strict_start(window_model(name, table.n - 2, table.admits, table.cost), table)
     return minimise(model) if minimal else model
+
+
+def _with_strict_start(model: MotionModel, table: WindowTable) -> MotionModel:
+    """``model`` with the path-start windows checked by ``table.admits_from_grid_heading``.
+
+    In motion_model's automaton the states reached from the initial state by fewer than n - 2
+    steps only occur at the path start; the states reached by exactly n - 2 steps (full history)
+    coincide with interior states. Those are copied, and the copies, which complete the path's
+    first window, keep only the transitions the strict rule admits; the start-phase states keep
+    only strict prefixes.
+    """
+    ns = model.next_state.copy()
+    sk = model.step_kappa.copy()
+    keep = table.n - 3
+    labels = list(model.labels)
+    last_dir = list(model.last_direction)
+    copies: dict[int, int] = {}
+    rows_ns, rows_sk = [], []
+    for a, (last, turns) in enumerate(model.labels):
+        if last < 0 or len(turns) >= keep:
+            continue
+        for d in range(6):
+            b = int(ns[a, d])
+            if b < 0:
+                continue
+            t = (d - last) % 6
+            window = (*turns, t - 6 if t > 3 else t)
+            if not table.admits_from_grid_heading(window):
+                ns[a, d] = -1
+                sk[a, d] = 0.0
+            elif len(window) == keep:
+                # b has a full history: route the start through a strict copy of it
+                if b not in copies:
+                    copies[b] = len(labels) + len(copies)
+                    row_ns, row_sk = model.next_state[b].copy(), model.step_kappa[b].copy()
+                    bl, bt = model.labels[b]
+                    for e in range(6):
+                        te = (e - bl) % 6
+                        if row_ns[e] >= 0 and not table.admits_from_grid_heading((*bt, te - 6 if te > 3 else te)):
+                            row_ns[e], row_sk[e] = -1, 0.0
+                    rows_ns.append(row_ns)
+                    rows_sk.append(row_sk)
+                ns[a, d] = copies[b]
+    for b in copies:
+        labels.append(model.labels[b])
+        last_dir.append(int(model.last_direction[b]))
+    return MotionModel(
+        name=model.name,
+        next_state=np.concatenate([ns, np.array(rows_ns, dtype=np.int32).reshape(-1, 6)]),
+        step_kappa=np.concatenate([sk, np.array(rows_sk, dtype=np.float64).reshape(-1, 6)]),
+        last_direction=np.array(last_dir, dtype=np.int32),
+        initial_state=model.initial_state,
+        heading_states=model.heading_states,
+        history_cells=model.history_cells,
+        labels=tuple(labels),
+    )
 
 
 def can_turn(model: MotionModel) -> bool:
@@ -113,27 +179,18 @@ def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW
     """
     r = _check_rho(rho)
     der = _Deriver(r)
-    import time
-
     t0 = time.perf_counter()
-
-    def table(k: int) -> WindowTable:
-        windows = der.level(k - 2)
-        closed = der.is_closed(k - 2)
-        return WindowTable(r, k, windows, closed=closed, smoother_calls=der.calls, time_s=time.perf_counter() - t0)
-
     if n is not None:
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
-            raise ValueError(f"n must be an integer >= 3, got {n!r}")
-        tab = table(int(n))
+        k = check_n(n)
+        tab = der.table(k, t0)
         if not can_turn(table_model(tab)):
             raise WindowDerivationError(
-                f"at r_min/r_c = {r:g} the derived {n}-cell windows admit no turn (only straight paths)", r, int(n)
+                f"at r_min/r_c = {r:g} the derived {k}-cell windows admit no turn (only straight paths)", r, k
             )
         return tab
     best = None
     for k in range(MIN_WINDOW_CELLS, max_cells + 1):
-        tab = table(k)
+        tab = der.table(k, t0)
         if can_turn(table_model(tab)):
             best = tab
             if tab.closed:
@@ -157,7 +214,7 @@ def shipped_table(rho: float) -> WindowTable | None:
     """The shipped table for exactly this rho (current derivation version), or None."""
     for (r, n, version), data in SHIPPED_TABLES.items():
         if version == DERIVATION_VERSION and abs(r - rho) <= 1e-9 * max(1.0, rho):
-            return WindowTable(r, n, dict(data["windows"]), closed=data["closed"])
+            return WindowTable(r, n, dict(data["windows"]), frozenset(data["strict"]), closed=data["closed"])
     return None
 
 

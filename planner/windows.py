@@ -133,19 +133,24 @@ class WindowTable:
 
     ``windows`` maps each admissible canonical turn tuple (n - 2 turns, first non-zero turn
     positive) to its cost (median |kappa| x r_min, in [0, 1]); mirror images are admissible with
-    the same cost. ``closed`` says whether every (n+1)-cell candidate was feasible (None: not
+    the same cost. ``strict`` (a subset of the windows' keys) holds the windows that are feasible
+    from the grid heading itself: the first window of a path that starts at a cell centre heading
+    along its first step must be one of them (planner.derived_model). ``closed`` says whether every (n+1)-cell candidate was feasible (None: not
     checked). ``smoother_calls`` and ``time_s`` describe the derivation.
     """
 
     rho: float
     n: int
     windows: Mapping[Turns, float]
+    strict: frozenset[Turns] = frozenset()
     version: int = DERIVATION_VERSION
     closed: bool | None = None
     smoother_calls: int = 0
     time_s: float = 0.0
     _all: frozenset[Turns] = field(init=False, repr=False, compare=False)
     _prefixes: frozenset[Turns] = field(init=False, repr=False, compare=False)
+    _strict_all: frozenset[Turns] = field(init=False, repr=False, compare=False)
+    _strict_prefixes: frozenset[Turns] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.n < 3:
@@ -153,11 +158,16 @@ class WindowTable:
         for w in self.windows:
             if len(w) != self.n - 2 or canonical(w) != w:
                 raise ValueError(f"window {w} is not a canonical turn tuple of length {self.n - 2}")
+        if not set(self.strict) <= set(self.windows):
+            raise ValueError("strict windows must be admissible windows")
         full = {w for w in self.windows} | {mirror(w) for w in self.windows}
-        prefixes = {w[:k] for w in full for k in range(len(w) + 1)}
+        strict = {w for w in self.strict} | {mirror(w) for w in self.strict}
         object.__setattr__(self, "windows", dict(sorted(self.windows.items())))
+        object.__setattr__(self, "strict", frozenset(self.strict))
         object.__setattr__(self, "_all", frozenset(full))
-        object.__setattr__(self, "_prefixes", frozenset(prefixes))
+        object.__setattr__(self, "_prefixes", frozenset(w[:k] for w in full for k in range(len(w) + 1)))
+        object.__setattr__(self, "_strict_all", frozenset(strict))
+        object.__setattr__(self, "_strict_prefixes", frozenset(w[:k] for w in strict for k in range(len(w) + 1)))
 
     @property
     def key(self) -> tuple[float, int, int]:
@@ -173,6 +183,12 @@ class WindowTable:
         """True for an admissible window, or (shorter) a prefix of one: the start of a path."""
         t = tuple(int(v) for v in turns)
         return t in self._all if len(t) == self.n - 2 else t in self._prefixes
+
+    def admits_from_grid_heading(self, turns: Iterable[int]) -> bool:
+        """Like :meth:`admits` for the first window of a path that starts at a cell centre heading
+        along its first step: only the ``strict`` windows and their prefixes."""
+        t = tuple(int(v) for v in turns)
+        return t in self._strict_all if len(t) == self.n - 2 else t in self._strict_prefixes
 
     def cost(self, turns: Iterable[int]) -> float:
         """Cost of an admissible window of n - 2 turns; KeyError for any other."""
@@ -219,15 +235,27 @@ class _Deriver:
         self.rho = rho
         self.calls = 0
         self.levels: list[dict[Turns, float]] = []  # levels[k]: canonical windows of k + 1 turns
+        self.strict: set[Turns] = set()  # windows feasible from the grid heading (all levels)
 
     def _feasible(self, cands: Iterable[Turns]) -> dict[Turns, float]:
         out = {}
         for w in cands:
             self.calls += 1
-            res, _ = witness(w, self.rho)
+            res, yaw = witness(w, self.rho)
             if res.ok:
                 out[w] = window_cost(res, self.rho)
+                if yaw == 0.0:
+                    self.strict.add(w)
         return out
+
+    def table(self, n: int, t0: float) -> WindowTable:
+        """The WindowTable of n cells (computes the levels up to n - 1 turns for ``closed``)."""
+        windows = self.level(n - 2)
+        closed = self.is_closed(n - 2)
+        strict = frozenset(w for w in windows if w in self.strict)
+        return WindowTable(
+            self.rho, n, windows, strict, closed=closed, smoother_calls=self.calls, time_s=time.perf_counter() - t0
+        )
 
     @staticmethod
     def _full(level: Mapping[Turns, float]) -> frozenset[Turns]:
@@ -249,19 +277,19 @@ class _Deriver:
         return len(self.level(n_turns + 1)) == len(nxt)
 
 
-def derive_windows(rho: float, n: int, *, check_closed: bool = True) -> WindowTable:
-    """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem).
-
-    Returns a WindowTable (costs from the witnesses; ``closed`` filled when ``check_closed``,
-    which costs the (n+1)-level derivation). Raises ValueError for a bad rho or n.
-    """
-    r = _check_rho(rho)
+def check_n(n: object) -> int:
+    """``n`` as an int >= 3; ValueError otherwise."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
         raise ValueError(f"n must be an integer >= 3, got {n!r}")
-    t0 = time.perf_counter()
-    der = _Deriver(r)
-    windows = der.level(int(n) - 2)
-    closed = der.is_closed(int(n) - 2) if check_closed else None
-    return WindowTable(
-        rho=r, n=int(n), windows=windows, closed=closed, smoother_calls=der.calls, time_s=time.perf_counter() - t0
-    )
+    return int(n)
+
+
+def derive_windows(rho: float, n: int) -> WindowTable:
+    """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem).
+
+    Returns a WindowTable (costs from the witnesses; ``closed`` from the (n+1)-cell level).
+    Raises ValueError for a bad rho or n.
+    """
+    r = _check_rho(rho)
+    k = check_n(n)
+    return _Deriver(r).table(k, time.perf_counter())
