@@ -20,6 +20,8 @@ import numpy as np
 from hexgrid import Hex, HexGrid
 
 from .certificate import ObstacleDistance, certify
+from .derived_model import auto_model
+from .errors import PlannerError
 from .motion_model import MotionModel, c3_model
 from .results import Endpoint, PlanResult, Pose, Status
 from .search import search
@@ -81,8 +83,9 @@ def plan(
     section 4) and the exact start yaw / the goal yaw within ``goal_yaw_tolerance`` for the
     smoother. A cell start begins at the cell centre, heading along the first step when no yaw is
     given. ``r_min`` (m) bounds the curvature; ``obstacles`` (with ``distance(xy) -> (M,)``) and
-    ``footprint_radius`` (m) add the clearance check to the certificate. The remaining keywords
-    go to planner.search.search (``timeout_s`` is the budget of each search).
+    ``footprint_radius`` (m) add the clearance check to the certificate. ``model = "auto"`` picks
+    c3 for r_min / r_c <= 3.329 and a derived window rule above (planner.derived_model; a ratio
+    too large for any rule is INVALID_INPUT). The remaining keywords go to planner.search.search (``timeout_s`` is the budget of each search).
 
     Returns a PlanResult: OK with the grid path, smooth path and an ok certificate; a search
     failure code; SMOOTHING_FAILED when no grid path could be smoothed within ``max_research``
@@ -112,6 +115,12 @@ def plan(
                 raise _BadInput(f"{name} must be finite, got {v!r}")
         start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
         goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")
+        if isinstance(model, str) and model == "auto":
+            # finer cells (planner.derived_model): c3 up to r_min/r_c = 3.329, else a derived rule
+            try:
+                model = auto_model(r_min / grid.layout.r_c, costs=cost_table)
+            except PlannerError as exc:
+                raise _BadInput(str(exc)) from None
         history = model.history_cells if isinstance(model, MotionModel) else c3_model("curvature_penalty").history_cells
     except _BadInput as exc:
         return result(Status.INVALID_INPUT, str(exc))
