@@ -37,6 +37,7 @@ def _encode(table: WindowTable) -> str:
             "closed": table.closed,
             "windows": [[list(w), c] for w, c in table.windows.items()],
             "strict": [list(w) for w in sorted(table.strict)],
+            "goal": table.goal,
         }
     )
 
@@ -51,6 +52,7 @@ def _decode(text: str, rho: float) -> WindowTable | None:
             int(d["n"]),
             {tuple(int(t) for t in w): float(c) for w, c in d["windows"]},
             frozenset(tuple(int(t) for t in w) for w in d["strict"]),
+            str(d["goal"]),
             closed=d["closed"],
         )
     except (ValueError, KeyError, TypeError):

@@ -24,6 +24,7 @@ from .motion_model import MotionModel, c3_model, window_model
 from .primitive_costs import C3_RATIO
 from .windows import (
     DERIVATION_VERSION,
+    GOALS,
     MAX_WINDOW_CELLS,
     MIN_WINDOW_CELLS,
     WindowDerivationError,
@@ -172,38 +173,41 @@ def can_turn(model: MotionModel) -> bool:
 def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW_CELLS) -> WindowTable:
     """The derived rule at rho: for the given ``n``, or the smallest n in
     [MIN_WINDOW_CELLS, max_cells] whose rule can turn (:func:`can_turn`) and is closed (every
-    (n+1)-cell candidate feasible); when none is closed, the largest n that can turn.
+    (n+1)-cell candidate feasible); when none is closed, the largest n that can turn. The window
+    goal is ``exit``, or ``exit_or_undo`` when no ``exit`` rule can turn (planner.windows.GOALS).
 
     Raises WindowDerivationError when no n up to ``max_cells`` gives a rule that can turn (rho too
     large for this derivation) and ValueError for a bad rho or n.
     """
     r = _check_rho(rho)
-    der = _Deriver(r)
     t0 = time.perf_counter()
     if n is not None:
         k = check_n(n)
-        tab = der.table(k, t0)
-        if not can_turn(table_model(tab)):
-            raise WindowDerivationError(
-                f"at r_min/r_c = {r:g} the derived {k}-cell windows admit no turn (only straight paths)", r, k
-            )
-        return tab
-    best = None
-    for k in range(MIN_WINDOW_CELLS, max_cells + 1):
-        tab = der.table(k, t0)
-        if can_turn(table_model(tab)):
-            best = tab
-            if tab.closed:
+        for goal in GOALS:
+            tab = _Deriver(r, goal).table(k, t0)
+            if can_turn(table_model(tab)):
                 return tab
-    if best is None:
         raise WindowDerivationError(
-            f"r_min/r_c = {r:g} is too large: no derived window rule of {MIN_WINDOW_CELLS}..{max_cells} cells "
-            "admits a turn (only straight paths); use larger cells (grid.r_c >= r_min / "
-            f"{_largest_shipped_rho():g})",
-            r,
-            max_cells,
+            f"at r_min/r_c = {r:g} the derived {k}-cell windows admit no turn (only straight paths)", r, k
         )
-    return best
+    for goal in GOALS:
+        der = _Deriver(r, goal)
+        best = None
+        for k in range(MIN_WINDOW_CELLS, max_cells + 1):
+            tab = der.table(k, t0)
+            if can_turn(table_model(tab)):
+                best = tab
+                if tab.closed:
+                    return tab
+        if best is not None:
+            return best
+    raise WindowDerivationError(
+        f"r_min/r_c = {r:g} is too large: no derived window rule of {MIN_WINDOW_CELLS}..{max_cells} cells "
+        "admits a turn (only straight paths); use larger cells (grid.r_c >= r_min / "
+        f"{_largest_shipped_rho():g})",
+        r,
+        max_cells,
+    )
 
 
 def _largest_shipped_rho() -> float:
@@ -214,7 +218,9 @@ def shipped_table(rho: float) -> WindowTable | None:
     """The shipped table for exactly this rho (current derivation version), or None."""
     for (r, n, version), data in SHIPPED_TABLES.items():
         if version == DERIVATION_VERSION and abs(r - rho) <= 1e-9 * max(1.0, rho):
-            return WindowTable(r, n, dict(data["windows"]), frozenset(data["strict"]), closed=data["closed"])
+            return WindowTable(
+                r, n, dict(data["windows"]), frozenset(data["strict"]), data["goal"], closed=data["closed"]
+            )
     return None
 
 

@@ -71,6 +71,16 @@ START_HEADING_OFFSETS: tuple[float, ...] = tuple(
     s * k * START_HEADING_BAND / 3 for k in range(4) for s in ((1,) if k == 0 else (1, -1))
 )
 
+#: Window goals: ``exit`` = cross the far edge of the last cell (the paper's regime and every rho
+#: up to 8); ``exit_or_undo`` = that, or cross the edge that undoes the last turn. A straight-exit
+#: window that ends in a turn must finish the 60 deg turn within one cell, which is impossible for
+#: rho >= 9 (the rule could never turn), while inside a path a turn at rho >= 9 is always followed
+#: by its counter-turn (the grid path of a gentle curve is a zig-zag); derive_rule falls back to
+#: it only when ``exit`` admits no turning rule.
+GOALS: tuple[str, ...] = ("exit", "exit_or_undo")
+#: Turns of the ``exit_or_undo`` derivation: no 120 deg turns (the undo edge would admit them).
+UNDO_TURNS: tuple[int, ...] = (-1, 0, 1)
+
 Turns = tuple[int, ...]
 
 
@@ -99,25 +109,38 @@ def window_cells(turns: Iterable[int], start_direction: int = 0) -> np.ndarray:
     return np.array(cells, dtype=np.int64)
 
 
-def exit_cells(turns: Iterable[int]) -> np.ndarray:
-    """The window's cells plus the straight continuation cell (n + 1, 2): the smoother's portal
-    into the extra cell is the window's far edge, so ``enter``-ing it is the ``exit`` goal."""
-    c = window_cells(turns)
-    return np.concatenate([c, c[-1:] + (c[-1:] - c[-2:-1])], axis=0)
+def exit_cells(turns: Iterable[int], undo: bool = False) -> np.ndarray:
+    """The window's cells plus one continuation cell (n + 1, 2): the smoother's portal into the
+    extra cell is the window's far edge (straight continuation), so ``enter``-ing it is the
+    ``exit`` goal. With ``undo`` the continuation undoes the window's last turn instead (the edge
+    a zig-zag or a lane change leaves through)."""
+    t = tuple(int(v) for v in turns)
+    c = window_cells(t)
+    step = c[-1:] - c[-2:-1]
+    if undo and t and t[-1] != 0:
+        d = int(np.flatnonzero(np.all(DIRECTIONS == step, axis=1))[0])
+        step = DIRECTIONS[(d - t[-1]) % 6][None, :]
+    return np.concatenate([c, c[-1:] + step], axis=0)
 
 
-def witness(turns: Iterable[int], rho: float) -> tuple[SmoothResult, float]:
-    """RibbonDP on the window (unit apothem, r_min = rho) with the ``exit`` goal, trying the start
-    headings of :data:`START_HEADING_OFFSETS` in order. Returns (result, start yaw in rad) of the
-    first success, else of the last try; ``ok`` iff the window is feasible (up to the
-    discretisation). The path is in the frame of ``Layout(1.0)`` over :func:`exit_cells`."""
-    cells = exit_cells(turns)
-    res, yaw = None, 0.0
-    for yaw in START_HEADING_OFFSETS:
-        res = smooth(Layout(1.0), cells, float(rho), start_pose=(0.0, 0.0, yaw), passes=FEASIBILITY_PASSES)
-        if res.ok:
-            break
-    return res, yaw
+def witness(turns: Iterable[int], rho: float, goal: str = "exit") -> tuple[SmoothResult, float, np.ndarray]:
+    """RibbonDP on the window (unit apothem, r_min = rho) with ``goal`` (see :data:`GOALS`), trying
+    the start headings of :data:`START_HEADING_OFFSETS` in order. Returns (result, start yaw in
+    rad, cells smoothed) of the first success, else of the last try; ``ok`` iff the window is
+    feasible (up to the discretisation). The path is in the frame of ``Layout(1.0)``."""
+    if goal not in GOALS:
+        raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
+    t = tuple(int(v) for v in turns)
+    options = [exit_cells(t)]
+    if goal == "exit_or_undo" and t and t[-1] != 0:
+        options.append(exit_cells(t, undo=True))
+    res, yaw, cells = None, 0.0, options[0]
+    for cells in options:
+        for yaw in START_HEADING_OFFSETS:
+            res = smooth(Layout(1.0), cells, float(rho), start_pose=(0.0, 0.0, yaw), passes=FEASIBILITY_PASSES)
+            if res.ok:
+                return res, yaw, cells
+    return res, yaw, cells
 
 
 def window_cost(res: SmoothResult, rho: float) -> float:
@@ -143,6 +166,7 @@ class WindowTable:
     n: int
     windows: Mapping[Turns, float]
     strict: frozenset[Turns] = frozenset()
+    goal: str = "exit"
     version: int = DERIVATION_VERSION
     closed: bool | None = None
     smoother_calls: int = 0
@@ -158,6 +182,8 @@ class WindowTable:
         for w in self.windows:
             if len(w) != self.n - 2 or canonical(w) != w:
                 raise ValueError(f"window {w} is not a canonical turn tuple of length {self.n - 2}")
+        if self.goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}, got {self.goal!r}")
         if not set(self.strict) <= set(self.windows):
             raise ValueError("strict windows must be admissible windows")
         full = {w for w in self.windows} | {mirror(w) for w in self.windows}
@@ -216,12 +242,12 @@ def _check_rho(rho: float) -> float:
     return r
 
 
-def _candidates(prev: frozenset[Turns]) -> list[Turns]:
-    """Canonical windows one turn longer whose two shorter sub-windows are both in ``prev``
-    (``prev`` holds mirror images too)."""
+def _candidates(prev: frozenset[Turns], turns: tuple[int, ...]) -> list[Turns]:
+    """Canonical windows one turn longer (appending one of ``turns``) whose two shorter
+    sub-windows are both in ``prev`` (``prev`` holds mirror images too)."""
     out = set()
     for w in prev:
-        for t in EXTEND_TURNS:
+        for t in turns:
             cand = (*w, t)
             if cand[1:] in prev:
                 out.add(canonical(cand))
@@ -231,8 +257,13 @@ def _candidates(prev: frozenset[Turns]) -> list[Turns]:
 class _Deriver:
     """Level-by-level derivation for one rho, memoising the feasibility of every window tried."""
 
-    def __init__(self, rho: float) -> None:
+    def __init__(self, rho: float, goal: str = "exit") -> None:
+        if goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
         self.rho = rho
+        self.goal = goal
+        self.first = FIRST_TURNS if goal == "exit" else tuple(t for t in UNDO_TURNS if t >= 0)
+        self.extend = EXTEND_TURNS if goal == "exit" else UNDO_TURNS
         self.calls = 0
         self.levels: list[dict[Turns, float]] = []  # levels[k]: canonical windows of k + 1 turns
         self.strict: set[Turns] = set()  # windows feasible from the grid heading (all levels)
@@ -241,7 +272,7 @@ class _Deriver:
         out = {}
         for w in cands:
             self.calls += 1
-            res, yaw = witness(w, self.rho)
+            res, yaw, _ = witness(w, self.rho, self.goal)
             if res.ok:
                 out[w] = window_cost(res, self.rho)
                 if yaw == 0.0:
@@ -254,7 +285,7 @@ class _Deriver:
         closed = self.is_closed(n - 2)
         strict = frozenset(w for w in windows if w in self.strict)
         return WindowTable(
-            self.rho, n, windows, strict, closed=closed, smoother_calls=self.calls, time_s=time.perf_counter() - t0
+            self.rho, n, windows, strict, self.goal, closed=closed, smoother_calls=self.calls, time_s=time.perf_counter() - t0
         )
 
     @staticmethod
@@ -264,16 +295,16 @@ class _Deriver:
     def level(self, n_turns: int) -> dict[Turns, float]:
         while len(self.levels) < n_turns:
             if not self.levels:
-                cands = [(t,) for t in FIRST_TURNS]
+                cands = [(t,) for t in self.first]
             else:
-                cands = _candidates(self._full(self.levels[-1]))
+                cands = _candidates(self._full(self.levels[-1]), self.extend)
             self.levels.append(self._feasible(cands))
         return self.levels[n_turns - 1]
 
     def is_closed(self, n_turns: int) -> bool:
         """Every candidate one turn longer is feasible (the level above is computed as a side
         effect, which a later call for n + 1 reuses)."""
-        nxt = _candidates(self._full(self.level(n_turns)))
+        nxt = _candidates(self._full(self.level(n_turns)), self.extend)
         return len(self.level(n_turns + 1)) == len(nxt)
 
 
@@ -284,12 +315,13 @@ def check_n(n: object) -> int:
     return int(n)
 
 
-def derive_windows(rho: float, n: int) -> WindowTable:
-    """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem).
+def derive_windows(rho: float, n: int, goal: str = "exit") -> WindowTable:
+    """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem)
+    for a window ``goal`` (:data:`GOALS`).
 
     Returns a WindowTable (costs from the witnesses; ``closed`` from the (n+1)-cell level).
-    Raises ValueError for a bad rho or n.
+    Raises ValueError for a bad rho, n or goal.
     """
     r = _check_rho(rho)
     k = check_n(n)
-    return _Deriver(r).table(k, time.perf_counter())
+    return _Deriver(r, goal).table(k, time.perf_counter())

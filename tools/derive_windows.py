@@ -33,13 +33,13 @@ SHIPPED_TABLES: dict = '''
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rho", type=float, nargs="+", default=[5.0, 7.0, 8.0])
+    ap.add_argument("--rho", type=float, nargs="+", default=[5.0, 6.0, 7.0, 8.0, 10.0])
     ap.add_argument("--n", type=int, default=None, help="window cells (default: automatic)")
     ap.add_argument("--write", action="store_true", help="regenerate planner/derived_tables.py")
     args = ap.parse_args(argv)
     tables = {}
-    print("| rho | n | windows | closed | smoother calls | derive s | states | minimised |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| rho | n | goal | windows | closed | smoother calls | derive s | states | minimised |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         t0 = time.perf_counter()
         try:
@@ -50,12 +50,13 @@ def main(argv: list[str] | None = None) -> int:
         dt = time.perf_counter() - t0
         full, small = table_model(tab, minimal=False), table_model(tab)
         print(
-            f"| {rho:g} | {tab.n} | {tab.n_windows} | {tab.closed} | {tab.smoother_calls} | {dt:.2f} | "
+            f"| {rho:g} | {tab.n} | {tab.goal} | {tab.n_windows} | {tab.closed} | {tab.smoother_calls} | {dt:.2f} | "
             f"{full.n_states} | {small.n_states} |"
         )
         tables[(float(rho), tab.n, DERIVATION_VERSION)] = {
             "windows": {w: round(c, 6) for w, c in tab.windows.items()},
             "strict": sorted(tab.strict),
+            "goal": tab.goal,
             "closed": tab.closed,
         }
     if args.write:

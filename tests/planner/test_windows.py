@@ -70,7 +70,7 @@ def test_forbidden_pair_windows_are_infeasible_at_the_paper_ratio():
     for w in [(1, 1), (2,), (0, 2)]:
         assert not witness(w, C3)[0].ok, w
     # ID 9 is feasible with the grid heading (exit limit 37/11 R = 3.88 A)
-    res, yaw = witness((1, 0, 1), C3)
+    res, yaw, _ = witness((1, 0, 1), C3)
     assert res.ok and yaw == 0.0
 
 
@@ -95,21 +95,36 @@ def test_sub_windows_of_admissible_windows_are_admissible():
         assert w[1:] in shorter and w[:-1] in shorter
 
 
-@pytest.mark.parametrize("rho, n", [(C3, 5), (5.0, 5), (8.0, 6)])
-def test_every_witness_is_certified(rho, n):
-    tab = derive_windows(rho, n)
-    assert tab.windows
+@pytest.mark.parametrize("rho, n, goal", [(C3, 5, "exit"), (5.0, 5, "exit"), (8.0, 6, "exit"), (10.0, 6, "exit_or_undo")])
+def test_every_witness_is_certified(rho, n, goal):
+    tab = derive_windows(rho, n, goal)
+    assert tab.windows and tab.goal == goal
     layout = Layout(1.0)
     for w in tab.windows:
-        res, yaw = witness(w, rho)
+        res, yaw, cells = witness(w, rho, goal)
         assert res.ok
         assert yaw in START_HEADING_OFFSETS and abs(yaw) <= math.radians(30) + 1e-12
         assert (yaw == 0.0) == (w in tab.strict)
-        cert = certify(res.path, layout, exit_cells(w), rho, start_pose=(0.0, 0.0, yaw))
+        straight = exit_cells(w)
+        if goal == "exit":
+            assert np.array_equal(cells, straight)
+        else:
+            assert np.array_equal(cells, straight) or np.array_equal(cells, exit_cells(w, undo=True))
+        assert np.array_equal(cells[:-1], straight[:-1])
+        cert = certify(res.path, layout, cells, rho, start_pose=(0.0, 0.0, yaw))
         assert cert.ok, (w, cert.reasons)
-        # the witness really crosses the far edge: it ends in the continuation cell
+        # the witness really leaves the window: it ends in the continuation cell
         end = np.array([[res.path.x[-1], res.path.y[-1]]])
-        assert tuple(layout.world_to_cell(end)[0]) == tuple(exit_cells(w)[-1])
+        assert tuple(layout.world_to_cell(end)[0]) == tuple(cells[-1])
+
+
+def test_exit_cells_undo_the_last_turn():
+    assert np.array_equal(exit_cells((0, 1))[-1] - exit_cells((0, 1))[-2], exit_cells((0, 1))[-2] - exit_cells((0, 1))[-3])
+    undo = exit_cells((0, 1), undo=True)
+    assert np.array_equal(undo[-1] - undo[-2], undo[1] - undo[0])  # back to the first direction
+    assert np.array_equal(exit_cells((1, 0), undo=True), exit_cells((1, 0)))
+    with pytest.raises(ValueError):
+        witness((0, 0), 5.0, "centre")
 
 
 def test_shipped_tables_match_a_fresh_derivation():
@@ -117,7 +132,7 @@ def test_shipped_tables_match_a_fresh_derivation():
         assert version == DERIVATION_VERSION
         if n > 5:
             continue  # the long ones take seconds each; tools/derive_windows.py regenerates them
-        fresh = derive_windows(rho, n)
+        fresh = derive_windows(rho, n, data["goal"])
         assert set(fresh.windows) == set(data["windows"])
         assert fresh.strict == frozenset(data["strict"])
         for w, c in data["windows"].items():
@@ -190,6 +205,9 @@ def test_auto_model_selection():
     m5 = auto_model(5.0)
     assert m5.name == "derived(rho=5,n=5)" and can_turn(m5)
     assert auto_model(8.0).history_cells == 7  # n = 8 cells: 6 turns, states remember 5 + heading
+    m10 = auto_model(10.0)
+    assert m10.name == "derived(rho=10,n=7)" and can_turn(m10)
+    assert shipped_table(10.0).goal == "exit_or_undo" and shipped_table(8.0).goal == "exit"
     with pytest.raises(WindowDerivationError) as info:
         auto_model(12.0)
     assert info.value.rho == 12.0
