@@ -6,6 +6,8 @@ feasibility certificate computed independently. Pure functions; no file I/O.
 """
 
 from .motion_model import MotionModel, c3_model, unconstrained_model
+from .derived_model import AUTO_RATIO_LIMIT, auto_model, derive_rule, table_model
+from .windows import WindowDerivationError, WindowTable, derive_windows
 from .primitives import PRIMITIVES, cost_table, format_primitive_table
 from .results import (
     Certificate,
@@ -27,6 +29,13 @@ from .search import search
 from .smoothing import SmoothResult, smooth
 
 __all__ = [
+    "AUTO_RATIO_LIMIT",
+    "WindowDerivationError",
+    "WindowTable",
+    "auto_model",
+    "derive_rule",
+    "derive_windows",
+    "table_model",
     "Certificate",
     "Corridor",
     "Endpoint",

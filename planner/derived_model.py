@@ -35,6 +35,10 @@ from .windows import (
 )
 
 
+#: Largest r_min / r_c with a shipped (tested) table: what configuration should accept for "auto".
+AUTO_RATIO_LIMIT: float = max((k[0] for k in SHIPPED_TABLES), default=C3_RATIO)
+
+
 def minimise(model: MotionModel) -> MotionModel:
     """The minimal automaton equivalent to ``model``: states merged when they have the same last
     direction and, for every continuation, the same admissibility and step costs.
@@ -204,14 +208,10 @@ def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW
     raise WindowDerivationError(
         f"r_min/r_c = {r:g} is too large: no derived window rule of {MIN_WINDOW_CELLS}..{max_cells} cells "
         "admits a turn (only straight paths); use larger cells (grid.r_c >= r_min / "
-        f"{_largest_shipped_rho():g})",
+        f"{AUTO_RATIO_LIMIT:g})",
         r,
         max_cells,
     )
-
-
-def _largest_shipped_rho() -> float:
-    return max((k[0] for k in SHIPPED_TABLES), default=C3_RATIO)
 
 
 def shipped_table(rho: float) -> WindowTable | None:
