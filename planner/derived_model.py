@@ -89,10 +89,13 @@ def table_model(table: WindowTable, *, minimal: bool = True) -> MotionModel:
     """The motion model of a derived rule (state = last direction + last n - 3 turns), minimised
     unless ``minimal`` is False. Step costs are the windows' median |kappa| x r_min.
 
-    A path that starts without a heading (``initial_state``: cell centre, heading along the first
-    step) must begin with a window feasible from the grid heading (``table.strict``); a path with
-    a start heading begins from the virtual straight history (``heading_states``) and then follows
-    the interior rule, whose windows allow the first cell to be crossed up to 30 deg off the step
+    A path that starts at a cell centre without a heading (``initial_state``, heading along the
+    first step) must begin with a window feasible from the grid heading (``table.strict``); a
+    path with a start heading d (``heading_states[d]``) is treated as if it had just stepped in
+    direction d, so its first window (including that virtual step) must be strict too. A virtual
+    straight history (c3's choice) would let the first step turn as if the vehicle had been
+    crossing the start cell 30 deg off the grid, which fails at large rho. Later windows follow the
+    interior rule, whose windows allow the first cell to be crossed up to 30 deg off the step
     direction (planner.windows).
     """
     name = f"derived(rho={table.rho:g},n={table.n})"
@@ -150,7 +153,8 @@ def _with_strict_start(model: MotionModel, table: WindowTable) -> MotionModel:
         step_kappa=np.concatenate([sk, np.array(rows_sk, dtype=np.float64).reshape(-1, 6)]),
         last_direction=np.array(last_dir, dtype=np.int32),
         initial_state=model.initial_state,
-        heading_states=model.heading_states,
+        # a start heading d: as if the path had just stepped in direction d (its first window is strict)
+        heading_states=ns[model.initial_state].astype(np.int32),
         history_cells=model.history_cells,
         labels=tuple(labels),
     )
@@ -158,9 +162,13 @@ def _with_strict_start(model: MotionModel, table: WindowTable) -> MotionModel:
 
 def can_turn(model: MotionModel) -> bool:
     """True when the automaton can leave a straight run in direction 0 and reach a straight run in
-    direction 1 (by symmetry: turn any way, any number of times). A rule that cannot is useless."""
-    target = int(model.heading_states[1])
-    seen = {int(model.heading_states[0])}
+    direction 1 (by symmetry: turn any way, any number of times). A rule that cannot is useless.
+    A straight run is the state after ``history_cells`` straight steps from the initial state."""
+    runs = [model.run([d] * model.history_cells)[0] for d in (0, 1)]
+    if min(runs) < 0:
+        return False
+    target = runs[1]
+    seen = {runs[0]}
     todo = list(seen)
     while todo:
         s = todo.pop()

@@ -161,18 +161,27 @@ def test_minimisation_preserves_the_language_and_costs(rho):
                 assert full.last_direction[af] == small.last_direction[as_]
 
 
+def _strict_path(tab: WindowTable, turns: tuple) -> bool:
+    """A path from the initial state: every window admissible, the first one strict."""
+    return tab.admits_path(turns) and tab.admits_from_grid_heading(turns[: tab.n - 2])
+
+
 def test_model_language_is_the_window_rule():
     tab = shipped_table(8.0)
     m = table_model(tab)
     rng = np.random.default_rng(0)
-    accepted = 0
+    accepted = from_heading = 0
     for _ in range(2000):
         # mostly straight with rare turns, so that some sequences are admissible
         dirs = np.cumsum(rng.choice([0] * 6 + [-1, 1], size=int(rng.integers(2, 20)))) % 6
-        turns = (np.diff(dirs) + 3) % 6 - 3
-        from_heading = m.run(dirs[1:], int(m.heading_states[dirs[0]]))[0] >= 0
-        assert from_heading == tab.admits_path((0,) * (tab.n - 3) + tuple(int(t) for t in turns))
-        accepted += from_heading
+        turns = tuple(int(t) for t in (np.diff(dirs) + 3) % 6 - 3)
+        ok = m.run(dirs)[0] >= 0
+        assert ok == _strict_path(tab, turns)
+        accepted += ok
+        # a start heading d behaves like a first step in d
+        head = m.run(dirs[1:], int(m.heading_states[dirs[0]]))[0] >= 0
+        assert head == ok
+        from_heading += head
     assert 0 < accepted < 2000
 
 
