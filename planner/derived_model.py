@@ -27,6 +27,8 @@ from .windows import (
     GOALS,
     MAX_WINDOW_CELLS,
     MIN_WINDOW_CELLS,
+    PERIOD3_RATIO,
+    PERIOD3_WINDOW_CELLS,
     WindowDerivationError,
     WindowTable,
     _Deriver,
@@ -184,7 +186,7 @@ def can_turn(model: MotionModel) -> bool:
 
 def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW_CELLS) -> WindowTable:
     """The derived rule at rho: for the given ``n``, or the smallest n in
-    [MIN_WINDOW_CELLS, max_cells] whose rule can turn (:func:`can_turn`) and is closed (every
+    [MIN_WINDOW_CELLS (PERIOD3_WINDOW_CELLS when rho > PERIOD3_RATIO), max_cells] whose rule can turn (:func:`can_turn`) and is closed (every
     (n+1)-cell candidate feasible); when none is closed, the largest n that can turn. The window
     goal is ``exit``, or ``exit_or_undo`` when no ``exit`` rule can turn (planner.windows.GOALS).
 
@@ -202,10 +204,11 @@ def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW
         raise WindowDerivationError(
             f"at r_min/r_c = {r:g} the derived {k}-cell windows admit no turn (only straight paths)", r, k
         )
+    first = PERIOD3_WINDOW_CELLS if r > PERIOD3_RATIO else MIN_WINDOW_CELLS
     for goal in GOALS:
         der = _Deriver(r, goal)
         best = None
-        for k in range(MIN_WINDOW_CELLS, max_cells + 1):
+        for k in range(min(first, max_cells), max_cells + 1):
             tab = der.table(k, t0)
             if can_turn(table_model(tab)):
                 best = tab

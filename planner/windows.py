@@ -24,9 +24,10 @@ planned. Turns of +-2 (120 deg) are candidates only at length 3 and survive only
 The cost of a window is the length-weighted median of |kappa| x r_min of its witness inside its
 own cells (the paper's primitive cost measure, as in planner.primitive_costs).
 
-``n`` is chosen automatically by :func:`choose_window_cells` (smallest n >= 5 whose rule lets a
-vehicle turn 60 deg and drive straight again, and that is *closed*: every (n+1)-cell candidate is
-feasible, so the next longer window forbids nothing more), or given.
+``n`` is chosen automatically by planner.derived_model.derive_rule (smallest n >= 5, or >= 8 when
+rho > 18/pi, see :data:`PERIOD3_RATIO`, whose rule lets a vehicle turn 60 deg and drive straight
+again and that is *closed*: every (n+1)-cell candidate is feasible, so the next longer window
+forbids nothing more), or given.
 """
 
 from __future__ import annotations
@@ -48,6 +49,12 @@ from .smoothing import DPSettings, SmoothResult, smooth, weighted_median_abs_kap
 DERIVATION_VERSION = 1
 #: Smallest window length considered by the automatic choice (the paper's n).
 MIN_WINDOW_CELLS = 5
+#: A 60 deg turn every third step, sustained, is a circle of radius 3 * 2 r_c / (pi / 3) =
+#: 18/pi r_c = 5.73 r_c. Every 5-cell window of it is feasible for larger r_min, so above this
+#: ratio a rule must see two of its periods (6 turns: n = 8) to exclude it (measured at rho = 6:
+#: 1.4 % of searched paths failed with n = 5, none with n = 8).
+PERIOD3_RATIO = 18.0 / math.pi
+PERIOD3_WINDOW_CELLS = 8
 #: Largest window length the automatic choice tries.
 MAX_WINDOW_CELLS = 9
 #: Turns tried as single-turn windows (120 deg turns die quickly but are not excluded a priori).

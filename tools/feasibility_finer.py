@@ -47,13 +47,14 @@ def random_instance(rng: np.random.Generator, size: int) -> tuple[HexGrid, tuple
     return g, (int(a[0]), int(a[1])), (int(b[0]), int(b[1]))
 
 
-def run(rho: float, instances: int, size: int, seed: int, model) -> dict:
+def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     out = {"ok": 0, "first": 0, "research": 0, "no_path": 0, "failed": 0, "ms": [], "cells": []}
     for _ in range(instances):
         g, s, t = random_instance(rng, size)
         t0 = time.perf_counter()
-        res = plan(g, s, t, r_min=rho, model=model, max_research=8)
+        start_yaw = float(rng.uniform(-np.pi, np.pi)) if yaw else None
+        res = plan(g, s, t, r_min=rho, start_yaw=start_yaw, model=model, max_research=8)
         out["ms"].append((time.perf_counter() - t0) * 1e3)
         if res.status is Status.NO_VALID_PATH:
             out["no_path"] += 1
@@ -76,14 +77,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--baseline", action="store_true", help="also run the unconstrained search")
+    ap.add_argument("--yaw", action="store_true", help="random start yaw (else heading along the first step)")
     args = ap.parse_args(argv)
-    print(f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}")
+    print(
+        f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}, "
+        f"start yaw {'random' if args.yaw else 'free (along the first step)'}"
+    )
     print("| rho | model | states | with a path | certified first try | re-searched | failed | median plan ms | median cells |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         models = [auto_model(rho)] + (["unconstrained"] if args.baseline else [])
         for m in models:
-            r = run(rho, args.instances, args.size, args.seed, m)
+            r = run(rho, args.instances, args.size, args.seed, m, args.yaw)
             with_path = r["ok"] + r["failed"]
             name = m if isinstance(m, str) else m.name
             states = "-" if isinstance(m, str) else m.n_states

@@ -23,6 +23,7 @@ from planner.motion_model import c3_model
 from planner.primitives import ADMISSIBLE_TRIPLES, canonical
 from planner.windows import (
     DERIVATION_VERSION,
+    PERIOD3_RATIO,
     START_HEADING_OFFSETS,
     WindowDerivationError,
     WindowTable,
@@ -215,7 +216,7 @@ def test_auto_model_selection():
     assert m5.name == "derived(rho=5,n=5)" and can_turn(m5)
     assert auto_model(8.0).history_cells == 7  # n = 8 cells: 6 turns, states remember 5 + heading
     m10 = auto_model(10.0)
-    assert m10.name == "derived(rho=10,n=7)" and can_turn(m10)
+    assert m10.name == "derived(rho=10,n=9)" and can_turn(m10)
     assert shipped_table(10.0).goal == "exit_or_undo" and shipped_table(8.0).goal == "exit"
     with pytest.raises(WindowDerivationError) as info:
         auto_model(12.0)
@@ -251,6 +252,9 @@ def test_plan_with_auto_model_on_fine_cells():
 def test_derive_rule_choice_of_n():
     assert derive_rule(C3).n == 5
     assert derive_rule(5.0).n == 5
+    # above 18/pi the turn-every-third-step circle is too tight: windows must see two periods
+    assert PERIOD3_RATIO == pytest.approx(5.7296, abs=1e-4)
+    assert shipped_table(6.0).n >= 8 and shipped_table(7.0).n >= 8
     with pytest.raises(WindowDerivationError):
         derive_rule(12.0, 6)  # too fine: no window with a turn survives
     with pytest.raises(ValueError):
