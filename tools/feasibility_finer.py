@@ -49,13 +49,15 @@ def random_instance(rng: np.random.Generator, size: int) -> tuple[HexGrid, tuple
 
 def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = False) -> dict:
     rng = np.random.default_rng(seed)
-    out = {"ok": 0, "first": 0, "research": 0, "no_path": 0, "failed": 0, "ms": [], "cells": []}
+    out = {"ok": 0, "first": 0, "research": 0, "no_path": 0, "failed": 0, "ms": [], "cells": [], "eps": []}
     for _ in range(instances):
         g, s, t = random_instance(rng, size)
         t0 = time.perf_counter()
         start_yaw = float(rng.uniform(-np.pi, np.pi)) if yaw else None
         res = plan(g, s, t, r_min=rho, start_yaw=start_yaw, model=model, max_research=8)
         out["ms"].append((time.perf_counter() - t0) * 1e3)
+        if res.search is not None and res.search.time_s > 0 and res.search.expansions > 0:
+            out["eps"].append(res.search.expansions / res.search.time_s)
         if res.status is Status.NO_VALID_PATH:
             out["no_path"] += 1
             continue
@@ -83,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}, "
         f"start yaw {'random' if args.yaw else 'free (along the first step)'}"
     )
-    print("| rho | model | states | with a path | certified first try | re-searched | failed | median plan ms | median cells |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| rho | model | states | with a path | certified first try | re-searched | failed | median plan ms | median cells | median expansions/s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         models = [auto_model(rho)] + (["unconstrained"] if args.baseline else [])
         for m in models:
@@ -96,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"| {rho:g} | {name} | {states} | {with_path} | {r['first']} ({pct:.1f} %) | {r['research']} | "
                 f"{r['failed']} | {statistics.median(r['ms']):.1f} | "
-                f"{statistics.median(r['cells']) if r['cells'] else 0:.0f} |",
+                f"{statistics.median(r['cells']) if r['cells'] else 0:.0f} | "
+                f"{statistics.median(r['eps']) if r['eps'] else 0:.3g} |",
                 flush=True,
             )
     return 0
