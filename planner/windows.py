@@ -19,7 +19,8 @@ Derivation is by sub-window pruning: a window of length L is only a candidate wh
 a pattern the next window could not continue (ribbon-and-primitives.md 3.4: (0,1,1)) is never
 admitted, and the number of smoother calls stays small. Mirror images (all turns negated) are
 feasible together, so only the canonical representative (first non-zero turn positive) is
-planned. Turns of +-2 (120 deg) are candidates only at length 3 and survive only for tiny rho.
+planned. Turns of +-2 (120 deg) are candidates of the ``exit`` derivation; their windows are
+infeasible for every rho >= 1.4 R (ribbon-and-primitives.md 3.4), so they never survive here.
 
 The cost of a window is the length-weighted median of |kappa| x r_min of its witness inside its
 own cells (the paper's primitive cost measure, as in planner.primitive_costs).
@@ -42,6 +43,7 @@ import numpy as np
 from hexgrid import DIRECTIONS, Layout
 
 from .errors import PlannerError
+from .primitive_costs import primitive_cells
 from .primitives import canonical
 from .smoothing import DPSettings, SmoothResult, smooth, weighted_median_abs_kappa
 
@@ -57,7 +59,7 @@ PERIOD3_RATIO = 18.0 / math.pi
 PERIOD3_WINDOW_CELLS = 8
 #: Largest window length the automatic choice tries.
 MAX_WINDOW_CELLS = 9
-#: Turns tried as single-turn windows (120 deg turns die quickly but are not excluded a priori).
+#: Turns tried as single-turn windows (canonical: no negative first turn; 120 deg turns die at once).
 FIRST_TURNS: tuple[int, ...] = (0, 1, 2)
 #: Turns appended to longer windows: 120 deg turns are infeasible for every rho >= 1.4 R
 #: (ribbon-and-primitives.md 3.4), so longer windows only use them when shorter ones kept them.
@@ -105,24 +107,13 @@ def mirror(turns: Iterable[int]) -> Turns:
     return tuple(-int(t) for t in turns)
 
 
-def window_cells(turns: Iterable[int], start_direction: int = 0) -> np.ndarray:
-    """The cells (n, 2) of the window with these n - 2 turns from (0, 0), first step in
-    ``start_direction``."""
-    d = int(start_direction) % 6
-    cells = [np.zeros(2, dtype=np.int64), DIRECTIONS[d].copy()]
-    for t in turns:
-        d = (d + int(t)) % 6
-        cells.append(cells[-1] + DIRECTIONS[d])
-    return np.array(cells, dtype=np.int64)
-
-
 def exit_cells(turns: Iterable[int], undo: bool = False) -> np.ndarray:
     """The window's cells plus one continuation cell (n + 1, 2): the smoother's portal into the
     extra cell is the window's far edge (straight continuation), so ``enter``-ing it is the
     ``exit`` goal. With ``undo`` the continuation undoes the window's last turn instead (the edge
     a zig-zag or a lane change leaves through)."""
     t = tuple(int(v) for v in turns)
-    c = window_cells(t)
+    c = primitive_cells(t)
     step = c[-1:] - c[-2:-1]
     if undo and t and t[-1] != 0:
         d = int(np.flatnonzero(np.all(DIRECTIONS == step, axis=1))[0])
