@@ -2,8 +2,8 @@
 
 A derived rule (planner.windows.WindowTable, n cells) becomes a turn-history automaton with
 motion_model's generic builder (state = last direction + last n - 3 turns); many histories are
-equivalent (they admit the same futures at the same costs), so the automaton is minimised by
-partition refinement (Moore's algorithm), which keeps the accepted language and the costs.
+equivalent (they admit the same futures at the same costs), so the automaton is minimised with
+planner.motion_model.minimise (Moore partition refinement), which keeps the language and costs.
 
 ``model = "auto"`` resolves by rho = r_min / r_c: the paper's c3 model up to
 :data:`planner.primitive_costs.C3_RATIO`, a derived model above it (shipped table of
@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from .derived_tables import SHIPPED_TABLES
-from .motion_model import MotionModel, c3_model, window_model
+from .motion_model import MotionModel, c3_model, minimise, window_model
 from .primitive_costs import C3_RATIO
 from .windows import (
     DERIVATION_VERSION,
@@ -39,52 +39,6 @@ from .windows import (
 
 #: Largest r_min / r_c with a shipped (tested) table: what configuration should accept for "auto".
 AUTO_RATIO_LIMIT: float = max((k[0] for k in SHIPPED_TABLES), default=C3_RATIO)
-
-
-def minimise(model: MotionModel) -> MotionModel:
-    """The minimal automaton equivalent to ``model``: states merged when they have the same last
-    direction and, for every continuation, the same admissibility and step costs.
-
-    The last direction is kept distinct so that goal headings and traces still work. Returns a new
-    MotionModel (same name, window length and language); each merged state keeps the label of its
-    first member.
-    """
-    ns = model.next_state
-    a = model.n_states
-    # initial partition: what a state emits on one step (admissible directions, costs, heading)
-    keys = [(int(model.last_direction[s]), tuple(ns[s] >= 0), tuple(model.step_kappa[s].round(12))) for s in range(a)]
-    cls = _relabel(keys)
-    while True:
-        nxt = np.where(ns >= 0, cls[np.maximum(ns, 0)], -1)
-        refined = _relabel([(int(cls[s]), tuple(nxt[s])) for s in range(a)])
-        if refined.max() == cls.max():
-            break
-        cls = refined
-    n_cls = int(cls.max()) + 1
-    rep = np.full(n_cls, a, dtype=np.int64)
-    np.minimum.at(rep, cls, np.arange(a))
-    # keep motion_model's numbering (by last direction, then history) through the representatives
-    order = np.argsort(rep, kind="stable")
-    new_of_cls = np.empty(n_cls, dtype=np.int32)
-    new_of_cls[order] = np.arange(n_cls, dtype=np.int32)
-    reps = rep[order]
-    nxt_rep = ns[reps]
-    return MotionModel(
-        name=model.name,
-        next_state=np.where(nxt_rep >= 0, new_of_cls[cls[np.maximum(nxt_rep, 0)]], -1).astype(np.int32),
-        step_kappa=model.step_kappa[reps].copy(),
-        last_direction=model.last_direction[reps].copy(),
-        initial_state=int(new_of_cls[cls[model.initial_state]]),
-        heading_states=new_of_cls[cls[model.heading_states]].astype(np.int32),
-        history_cells=model.history_cells,
-        labels=tuple(model.labels[int(r)] for r in reps),
-    )
-
-
-def _relabel(keys: list) -> np.ndarray:
-    """Class index per state, numbered by first appearance."""
-    ids: dict = {}
-    return np.array([ids.setdefault(k, len(ids)) for k in keys], dtype=np.int64)
 
 
 def table_model(table: WindowTable, *, minimal: bool = True) -> MotionModel:

@@ -22,7 +22,7 @@ from hexgrid import Hex, HexGrid
 from .certificate import ObstacleDistance, certify
 from .derived_model import auto_model
 from .errors import PlannerError
-from .motion_model import MotionModel, c3_model
+from .motion_model import MotionModel, c3_model, unconstrained_model
 from .results import Endpoint, PlanResult, Pose, Status
 from .search import search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
@@ -121,7 +121,10 @@ def plan(
                 model = auto_model(r_min / grid.layout.r_c, costs=cost_table)
             except PlannerError as exc:
                 raise _BadInput(str(exc)) from None
-        history = model.history_cells if isinstance(model, MotionModel) else c3_model("curvature_penalty").history_cells
+        if isinstance(model, MotionModel):
+            history = model.history_cells
+        else:
+            history = (unconstrained_model() if model == "unconstrained" else c3_model()).history_cells
     except _BadInput as exc:
         return result(Status.INVALID_INPUT, str(exc))
 

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hexgrid import Layout
 from planner.certificate import certify
@@ -16,7 +18,7 @@ from planner.primitive_costs import C3_RATIO, primitive_cells
 from planner.primitives import ADMISSIBLE_TRIPLES, PRIMITIVES
 from planner.random_paths import random_admissible_cells
 from planner.ribbon import RibbonError
-from planner.smoothing import sample_arcs, smooth, weighted_median_abs_kappa
+from planner.smoothing import DPSettings, sample_arcs, smooth, weighted_median_abs_kappa
 
 LAYOUT = Layout(1.0)
 R_MIN = C3_RATIO * LAYOUT.r_c  # r_c is the apothem
@@ -255,3 +257,85 @@ def test_reversal_pairs_order_like_the_paper():
     assert meds[1] == 0.0
     assert meds[8] > meds[2]
     assert meds[9] == max(meds.values())
+
+
+# --- primitive costs from our smoother and the random path generator -------------------------------
+
+
+def test_computed_primitive_costs_rank_like_table_ii():
+    from planner.primitive_costs import compute_primitive_costs, format_comparison_table, spearman
+    from planner.primitives import cost_table
+
+    costs = compute_primitive_costs()
+    assert sorted(costs) == list(range(1, 10))
+    assert costs[1] == 0.0 and all(0.0 <= v <= 1.0 for v in costs.values())
+    rho = spearman(np.array([costs[p.id] for p in PRIMITIVES]), np.array([p.ribbon for p in PRIMITIVES]))
+    assert rho >= 0.8  # measured 0.88; the values themselves are not expected to match
+    np.testing.assert_allclose(cost_table("computed")[1:], [costs[i] for i in range(1, 10)])
+    text = format_comparison_table()
+    assert "computed" in text and "Spearman" in text and len(text.splitlines()) == 12
+
+
+def test_computed_costs_bad_ratio():
+    from planner.primitive_costs import compute_primitive_costs
+
+    with pytest.raises(ValueError):
+        compute_primitive_costs(0.0)
+    with pytest.raises(RuntimeError, match="primitive 9"):
+        compute_primitive_costs(4.5)  # above ID 9's `enter` limit 3.5 R = 4.04 A
+
+
+def test_random_paths_are_admissible_and_simple():
+    from planner.primitives import is_admissible
+
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 5, 50, 300):
+        cells = random_admissible_cells(rng, n)
+        assert cells.shape == (n, 2) and len(np.unique(cells, axis=0)) == n
+        if n > 2:
+            steps = np.diff(cells, axis=0)
+            dirs = np.array([int(np.flatnonzero(np.all(s == np.array([(1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1)]), axis=1))[0]) for s in steps])
+            t = (np.diff(dirs) + 3) % 6 - 3
+            assert is_admissible(tuple(int(v) for v in t))
+    with pytest.raises(ValueError):
+        random_admissible_cells(rng, 0)
+
+
+def test_start_near_the_cell_edge_reduces_the_margin():
+    cells = np.array([[i, 0] for i in range(6)])
+    # 0.004 r_c inside the back edge (outward normal at 180 deg), closer than the 0.01 r_c margin
+    p = np.array([-0.996, 0.1])
+    res = smooth(LAYOUT, cells, R_MIN, start_pose=(p[0], p[1], 0.0))
+    _assert_certified(LAYOUT, cells, res, R_MIN, start_pose=(p[0], p[1], 0.0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 40), margin=st.sampled_from([0.001, 0.01, 0.05]))
+def test_property_smooth_is_certified(seed, n, margin):
+    rng = np.random.default_rng(seed)
+    lay = Layout(float(rng.uniform(0.2, 5.0)), origin=tuple(rng.uniform(-1e3, 1e3, 2)), rotation=float(rng.uniform(-4, 4)))
+    cells = random_admissible_cells(rng, n) + rng.integers(-1000, 1000, 2)
+    r_min = C3_RATIO * lay.r_c
+    res = smooth(lay, cells, r_min, margin=margin * lay.r_c)
+    cert = _assert_certified(lay, cells, res, r_min)
+    assert cert.min_margin_to_corridor >= margin * lay.r_c * (1 - 1e-6) - 1e-9
+
+
+def test_s_bends_are_certified():
+    # a pass with S-bends on a window that needs them at this discretisation
+    cells = primitive_cells((0, 0, 2))
+    only = (DPSettings(n_samples=7, n_pos=8, n_head=48, n_central=8, split=True),)
+    res = smooth(LAYOUT, cells, R_MIN, passes=only)
+    _assert_certified(LAYOUT, cells, res, R_MIN)
+    assert len(res.path.arcs) > len(cells)  # some cell holds two arcs
+    # at a turning radius beyond the c3 bound (3.329 circumradii) every success is still certified
+    rng = np.random.default_rng(9)
+    r_min = 3.329 * LAYOUT.circumradius
+    done = 0
+    for _ in range(15):
+        cells = random_admissible_cells(rng, 40)
+        res = smooth(LAYOUT, cells, r_min)
+        if res.ok:
+            _assert_certified(LAYOUT, cells, res, r_min)
+            done += 1
+    assert done >= 10

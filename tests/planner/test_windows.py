@@ -14,12 +14,11 @@ from planner.derived_model import (
     auto_model,
     can_turn,
     derive_rule,
-    minimise,
     shipped_table,
     table_model,
 )
 from planner.derived_tables import SHIPPED_TABLES
-from planner.motion_model import c3_model
+from planner.motion_model import c3_model, minimise
 from planner.primitives import ADMISSIBLE_TRIPLES, canonical
 from planner.windows import (
     DERIVATION_VERSION,
