@@ -20,6 +20,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from planner.derived_model import AUTO_RATIO_LIMIT
+
 __all__ = [
     "AUTO",
     "COST_TABLE_NAMES",
@@ -45,7 +47,8 @@ AUTO = "auto"
 
 #: Largest r_min / r_c each search model supports (design.md section 4; the unconstrained baseline
 #: ignores curvature, so it has no limit).
-MODEL_LIMITS: dict[str, float] = {"c3": 3.329, "unconstrained": math.inf}
+#: Largest r_min / r_c each model serves; "auto" = the paper's c3 up to 3.329, derived windows beyond.
+MODEL_LIMITS: dict[str, float] = {"c3": 3.329, "auto": AUTO_RATIO_LIMIT, "unconstrained": math.inf}
 
 #: Named cost tables (Table II of the paper, plus the one computed by our own smoother).
 COST_TABLE_NAMES = ("ribbon", "adapted_ribbon", "curvature_penalty", "computed")
