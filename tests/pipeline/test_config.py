@@ -115,6 +115,14 @@ def test_ratio_limit_is_the_c3_bound_and_names_grid_r_c():
     assert Config().with_overrides(["planner.model=unconstrained", "grid.r_c=0.5"]).r_c == 0.5
 
 
+def test_auto_model_allows_finer_cells_up_to_the_derived_limit():
+    # r_min 5 m: the derived windows serve r_min / r_c up to 10 (finer cells, issue 10)
+    assert Config().with_overrides(["planner.model=auto", "grid.r_c=0.5"]).r_c == 0.5
+    with pytest.raises(ConfigError, match="grid.r_c") as info:
+        Config().with_overrides(["planner.model=auto", "grid.r_c=0.45"])
+    assert "auto model's limit 10" in str(info.value)
+
+
 def test_python_construction_is_validated_too():
     with pytest.raises(ConfigError, match="vehicle.r_min"):
         VehicleConfig(r_min=float("nan"))
