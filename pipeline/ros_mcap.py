@@ -35,10 +35,13 @@ class RosMcapWriter:
     """An MCAP writer for ROS 2 messages: one schema per type, one channel per topic.
 
     ``stream`` is an open binary file; the caller owns opening, atomic renaming and closing it.
+    ``chunk_size`` (bytes) is the mcap writer's chunk threshold.
     """
 
-    def __init__(self, stream: IO[bytes], *, compression: CompressionType = CompressionType.ZSTD) -> None:
-        self._writer = Writer(stream, compression=compression)
+    def __init__(
+        self, stream: IO[bytes], *, compression: CompressionType = CompressionType.ZSTD, chunk_size: int = 1024 * 1024
+    ) -> None:
+        self._writer = Writer(stream, compression=compression, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library="hexpath")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
