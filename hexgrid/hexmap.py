@@ -58,7 +58,8 @@ def parse_hexmap(text: str) -> HexGrid:
     dims = {}
     for lineno, key in ((3, "height"), (4, "width")):
         raw = values[key]
-        if not raw.isdigit() or int(raw) < 1:
+        # isascii: str.isdigit() accepts digits int() rejects (superscripts such as '²')
+        if not (raw.isascii() and raw.isdigit()) or int(raw) < 1:
             raise HexmapParseError(f"{key} must be a positive integer, got {raw!r}", lineno, len(key) + 2)
         dims[key] = int(raw)
     height, width = dims["height"], dims["width"]
