@@ -219,8 +219,10 @@ def occupancygrid_target(msg: Any) -> None:
 # --------------------------------------------------------------------------- MCAP logs
 
 
-def _ros_messages():
-    """A few messages of every kind hexpath reads, as rosbags objects."""
+def _ros_messages(map_cells: int = 0):
+    """A few messages of every kind hexpath reads, as rosbags objects. ``map_cells`` > 0: a free
+    square OccupancyGrid of that many 0.5 m cells per side, the vehicle (TF map -> base_link) at
+    20 % and the goal at 80 % of its diagonal, heading along +x; 0: a tiny 4x3 mixed grid."""
     from pipeline.ros_mcap import typestore
 
     ts = typestore()
@@ -236,24 +238,31 @@ def _ros_messages():
         header=hdr("base_link", 1), height=1, width=3,
         fields=[PF(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")],
         is_bigendian=False, point_step=12, row_step=36, data=pts.view(np.uint8).reshape(-1), is_dense=True)
+    side = 0.5 * map_cells
+    w, h = (map_cells, map_cells) if map_cells else (4, 3)
+    cells = np.zeros(w * h, dtype=np.int8) if map_cells else np.array([0, 0, 100, -1] * 3, dtype=np.int8)
     info = T["nav_msgs/msg/MapMetaData"](
-        map_load_time=Time(sec=1, nanosec=0), resolution=0.5, width=4, height=3,
+        map_load_time=Time(sec=1, nanosec=0), resolution=0.5, width=w, height=h,
         origin=Pose(position=Point(x=-1.0, y=-1.0, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))
     grid = T["nav_msgs/msg/OccupancyGrid"](
-        header=hdr("map", 1), info=info, data=np.array([0, 0, 100, -1] * 3, dtype=np.int8))
+        header=hdr("map", 1), info=info, data=cells)
     tf = T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
         header=hdr("map", 1), child_frame_id="base_link",
-        transform=T["geometry_msgs/msg/Transform"](translation=Vec3(x=1.0, y=0.5, z=0.0),
+        transform=T["geometry_msgs/msg/Transform"](translation=Vec3(x=0.2 * side - 1 if map_cells else 1.0,
+                                                                   y=0.2 * side - 1 if map_cells else 0.5, z=0.0),
                                                   rotation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))])
     goal = T["geometry_msgs/msg/PoseStamped"](
-        header=hdr("map", 2), pose=Pose(position=Point(x=0.5, y=0.5, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))
+        header=hdr("map", 2), pose=Pose(position=Point(x=0.8 * side - 1 if map_cells else 0.5,
+                                                   y=0.8 * side - 1 if map_cells else 0.5, z=0.0), orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))
     return [("/tf", "tf2_msgs/msg/TFMessage", tf), ("/points", "sensor_msgs/msg/PointCloud2", cloud),
             ("/map", "nav_msgs/msg/OccupancyGrid", grid), ("/goal_pose", "geometry_msgs/msg/PoseStamped", goal)]
 
 
-def small_mcap(*, compression: str = "zstd", repeats: int = 2, chunk_size: int | None = None) -> bytes:
+def small_mcap(*, compression: str = "zstd", repeats: int = 2, chunk_size: int | None = None,
+               map_cells: int = 0) -> bytes:
     """A small valid ROS 2 MCAP (TF, PointCloud2, OccupancyGrid, PoseStamped; ``repeats`` copies of
-    each at increasing log times) written with :class:`pipeline.ros_mcap.RosMcapWriter`."""
+    each at increasing log times) written with :class:`pipeline.ros_mcap.RosMcapWriter`;
+    ``map_cells`` as in :func:`_ros_messages` (e.g. 60 for a log the CLI plans on)."""
     from mcap.writer import CompressionType
 
     from pipeline.ros_mcap import RosMcapWriter
@@ -261,7 +270,7 @@ def small_mcap(*, compression: str = "zstd", repeats: int = 2, chunk_size: int |
     buf = io.BytesIO()
     codec = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     writer = RosMcapWriter(buf, compression=codec, chunk_size=1024 * 1024 if chunk_size is None else chunk_size)
-    msgs = _ros_messages()
+    msgs = _ros_messages(map_cells)
     for topic, msgtype, _ in msgs:
         writer.add_topic(topic, msgtype)
     t = 1_000_000_000
