@@ -39,6 +39,8 @@ def _resolve(grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str) ->
             raise _BadInput(f"{what} pose must be finite, got {spec!r}")
         cell = grid.layout.world_to_cell(np.array([[spec.x, spec.y]]))[0]
         y = yaw if yaw is not None else spec.yaw
+        if y is not None and not math.isfinite(y):
+            raise _BadInput(f"{what} yaw must be finite, got {y!r}")
         return (int(cell[0]), int(cell[1])), Pose(spec.x, spec.y, y), y
     if isinstance(spec, Hex):
         return (spec.q, spec.r), None, yaw
