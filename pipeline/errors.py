@@ -46,25 +46,6 @@ class CorruptLog(PipelineError):
         super().__init__(f"cannot read log {self.path}: {self.detail}")
 
 
-# --- output writers (pipeline.atomic, mcap_output, rerun_output, plan_json, render) -------------
-
-
-class OutputExists(PipelineError, FileExistsError):
-    """The output file exists and ``force`` was not given."""
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        super().__init__(f"output {self.path} exists (use --force to overwrite)")
-
-
-class OutputIsInput(PipelineError, ValueError):
-    """The output path names an input file; inputs are never written."""
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        super().__init__(f"output {self.path} is an input file; refusing to write it")
-
-
 def _format_topics(available: Sequence[tuple[str, str]]) -> str:
     if not available:
         return "the log has no topics"
@@ -152,3 +133,22 @@ class NoMapData(PipelineError):
         super().__init__(
             f"log {self.path} has no PointCloud2, LaserScan or OccupancyGrid topic; {_format_topics(self.available)}"
         )
+
+
+# --- output writers (pipeline.atomic, mcap_output, rerun_output, plan_json, render) -------------
+
+
+class OutputExists(PipelineError, FileExistsError):
+    """The output file exists and ``force`` was not given."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        super().__init__(f"output {self.path} exists (use --force to overwrite)")
+
+
+class OutputIsInput(PipelineError, ValueError):
+    """The output path names an input file; inputs are never written."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        super().__init__(f"output {self.path} is an input file; refusing to write it")
