@@ -30,6 +30,8 @@ from typing import Any
 from rosbags.highlevel import AnyReader
 
 from .errors import AmbiguousTopic, CorruptLog, InputNotFound, TopicNotFound, UnsupportedInput
+from .mcap_check import check_mcap
+from .schema_check import schema_mismatch
 from .ros1_chunks import Ros1ChunkReader
 from .ros_mcap import typestore
 
@@ -103,6 +105,13 @@ def _resolve(path: Path) -> Path:
     return path
 
 
+def _mcap_files(storage: Path) -> list[Path]:
+    """The MCAP files rosbags will open for ``storage`` (a file or a rosbag2 directory)."""
+    if storage.is_dir():
+        return sorted(p for p in storage.iterdir() if p.suffix.lower() == ".mcap")
+    return [storage] if storage.suffix.lower() == ".mcap" else []
+
+
 class LogReader:
     """An open log. Use as a context manager::
 
@@ -132,6 +141,9 @@ class LogReader:
         """Open the log (reads its index / summary; no message data yet)."""
         if self._reader is not None:
             return
+        # rosbags allocates each MCAP record's declared length before reading it: check them first
+        for storage in _mcap_files(self._storage):
+            check_mcap(storage)
         try:
             reader: AnyReader | Ros1ChunkReader = AnyReader([self._storage], default_typestore=typestore())
             reader.open()
@@ -145,7 +157,21 @@ class LogReader:
                 raise CorruptLog(self.path, f"{_one_line(exc)}; chunk-by-chunk fallback: {_one_line(exc2)}") from exc2
         except Exception as exc:  # rosbags raises many kinds (ReaderError, struct.error, KeyError, ...)
             raise CorruptLog(self.path, _one_line(exc)) from exc
+        self._check_schemas(reader)
         self._reader = reader
+
+    def _check_schemas(self, reader: AnyReader | Ros1ChunkReader) -> None:
+        """CorruptLog when a consumed topic's stored definition lacks a standard field."""
+        fielddefs = getattr(getattr(reader, "typestore", None), "fielddefs", None)
+        if fielddefs is None:
+            return
+        consumed = {t for types in KIND_TYPES.values() for t in types}
+        for c in reader.connections:
+            if c.msgtype in consumed:
+                problem = schema_mismatch(fielddefs, typestore().fielddefs, c.msgtype)
+                if problem:
+                    reader.close()
+                    raise CorruptLog(self.path, f"topic {c.topic}: the log's {c.msgtype} definition differs from ROS 2's ({problem})")
 
     def close(self) -> None:
         if self._reader is not None:
