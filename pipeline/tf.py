@@ -154,14 +154,34 @@ class TransformBuffer:
         t, _ = edge.arrays()
         return int(t[0]), int(t[-1])
 
+    def _check_tree(self, target: str, source: str, frames: list[str]) -> None:
+        """TransformNotFound when a frame on the way has several parents or its ancestors form a
+        cycle: TF is a tree, and with either fault the transform depends on which edge is taken."""
+        parents: dict[str, list[str]] = {}
+        for p, c in self._edges:
+            parents.setdefault(c, []).append(p)
+        for f in frames:
+            seen = [f]
+            while f in parents:
+                if len(parents[f]) > 1:
+                    names = ", ".join(sorted(parents[f]))
+                    raise TransformNotFound(target, source, None, f"frame {f!r} has several parents ({names}); TF must be a tree")
+                f = parents[f][0]
+                if f in seen:
+                    cycle = " -> ".join(seen[seen.index(f):] + [f])
+                    raise TransformNotFound(target, source, None, f"the TF frames form a cycle ({cycle})")
+                seen.append(f)
+
     def _chain(self, target: str, source: str) -> list[str]:
-        """Frames from source to target (BFS, shortest chain)."""
+        """Frames from source to target (BFS, shortest chain); raises TransformNotFound for an
+        unknown frame, disconnected frames, or a chain through a frame with several parents or a cycle."""
         if source == target:
             return [source]
         for f in (target, source):
             if f not in self._adjacent:
                 known = ", ".join(self.frames()) or "none"
                 raise TransformNotFound(target, source, None, f"unknown frame {f!r} (known frames: {known})")
+        self._check_tree(target, source, [target, source])
         previous = {source: ""}
         queue = deque([source])
         while queue:
