@@ -8,8 +8,9 @@ longer than what is left of the file, a chunk that declares more than :data:`MAX
 uncompressed, and a footer whose summary offset is not a record start. Cost: one 9-byte read and
 one seek per top-level record (a chunk holds many messages), no message data is read.
 
-It also reports where the readable prefix ends (:class:`McapLayout`), for messages such as
-"truncated after 12 of 14 chunks".
+It also reports where the readable prefix ends (:class:`McapLayout`), and
+:func:`write_readable_prefix` copies that prefix into a new, well-formed file (``hexpath plan
+--recover``).
 """
 
 from __future__ import annotations
@@ -21,13 +22,13 @@ from pathlib import Path
 
 from .errors import CorruptLog
 
-__all__ = ["MAX_CHUNK_BYTES", "MCAP_MAGIC", "McapLayout", "check_mcap", "scan_mcap"]
+__all__ = ["MAX_CHUNK_BYTES", "MCAP_MAGIC", "McapLayout", "check_mcap", "scan_mcap", "write_readable_prefix"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: Largest uncompressed chunk accepted (writers use ~1 MiB; rosbags decompresses a chunk at once).
 MAX_CHUNK_BYTES = 1 << 30
 
-_OP_FOOTER, _OP_CHUNK = 0x02, 0x06
+_OP_FOOTER, _OP_CHUNK, _OP_DATA_END = 0x02, 0x06, 0x0F
 _HEAD = struct.Struct("<BQ")
 _CHUNK_HEAD = struct.Struct("<QQQI")
 
@@ -100,6 +101,27 @@ def check_mcap(path: str | Path) -> McapLayout:
     prefix holds) when the file is not well formed."""
     layout = scan_mcap(path)
     if layout.error is not None:
-        prefix = f"; the first {layout.complete_end} bytes ({layout.chunks} chunks) are intact" if layout.chunks else ""
+        prefix = (f"; the first {layout.complete_end} bytes ({layout.chunks} chunks) are intact (--recover reads them)"
+                  if layout.chunks else "")
         raise CorruptLog(path, layout.error + prefix)
+    return layout
+
+
+def write_readable_prefix(path: str | Path, out: str | Path) -> McapLayout:
+    """Write to ``out`` the readable prefix of a damaged MCAP ``path``: its complete top-level
+    records, closed with a Data End record, a footer without a summary and the end magic, so that
+    readers scan it from the start. ``path`` is only read. Returns the scan of ``path``; raises
+    CorruptLog when no chunk is complete (nothing to recover)."""
+    layout = scan_mcap(path)
+    if layout.chunks == 0 or layout.complete_end <= 8:
+        raise CorruptLog(path, (layout.error or "no damage") + "; no complete chunk to recover")
+    with open(path, "rb") as src, open(out, "xb") as dst:
+        remaining = layout.complete_end
+        while remaining:
+            block = src.read(min(remaining, 1 << 20))
+            dst.write(block)
+            remaining -= len(block)
+        dst.write(_HEAD.pack(_OP_DATA_END, 4) + b"\0\0\0\0")
+        dst.write(_HEAD.pack(_OP_FOOTER, 20) + b"\0" * 20)
+        dst.write(MCAP_MAGIC)
     return layout
