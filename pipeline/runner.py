@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -102,6 +103,8 @@ class RunOutcome:
     outputs: dict[str, Path]
     document: dict[str, Any] | None
     timing: dict[str, float]
+    #: what ``recover`` skipped of a damaged log (one line), None when the log was read whole
+    recovered: str | None = None
 
     @property
     def status(self) -> Status:
@@ -507,6 +510,7 @@ def run_plan(
     force: bool = False,
     spawn: bool = False,
     connect: str | None = None,
+    recover: bool = False,
 ) -> RunOutcome:
     """Plan once on ``input_path`` (a log, a map_server .yaml, a .hexmap or a .pcd/.ply cloud).
 
@@ -517,11 +521,40 @@ def run_plan(
     and ``<stem>.png`` (``png``); None writes nothing. A plan that fails is a result, written like
     a success; see :func:`exit_status`.
 
+    ``recover``: a damaged (e.g. truncated) .mcap log is read up to its last complete record, from
+    a repaired copy in a temporary folder (the input is never written); ``RunOutcome.recovered``
+    says how much was skipped. A log that is whole is read as usual.
+
     Raises RunError (NO_POSE, NO_GOAL, INVALID_INPUT), the stages' PipelineError / HexgridError
     subclasses (unreadable input, existing outputs without ``force``) and OSError.
     """
     input_path = Path(input_path)
     kind = input_kind(input_path)
+    if recover and kind == "log" and input_path.is_file() and input_path.suffix.lower() == ".mcap":
+        with tempfile.TemporaryDirectory(prefix="hexpath-recover-") as folder:
+            read_path, note = _recovered_copy(input_path, Path(folder))
+            outcome = _run_plan(input_path, read_path, kind, config, start, goal, outdir, rerun, png, force,
+                                spawn, connect, note)
+        return replace(outcome, recovered=note)
+    return _run_plan(input_path, input_path, kind, config, start, goal, outdir, rerun, png, force, spawn, connect)
+
+
+def _recovered_copy(input_path: Path, folder: Path) -> tuple[Path, str | None]:
+    """(path to read, note): the input itself when it is whole, else its readable prefix in ``folder``."""
+    mcap_check = _module("pipeline.mcap_check")
+    if mcap_check.scan_mcap(input_path).error is None:
+        return input_path, None
+    copy = folder / input_path.name
+    layout = mcap_check.write_readable_prefix(input_path, copy)
+    skipped = layout.size - layout.complete_end
+    return copy, (f"recovered {layout.complete_end} of {layout.size} bytes ({layout.chunks} complete chunks), "
+                  f"skipped {skipped} bytes: {layout.error}")
+
+
+def _run_plan(input_path: Path, read_path: Path, kind: InputKind, config: Config, start: Pose | Endpoint | None,
+              goal: Pose | Endpoint | None, outdir: str | Path | None, rerun: bool | None, png: bool | None,
+              force: bool, spawn: bool, connect: str | None, recovered: str | None = None) -> RunOutcome:
+    """:func:`run_plan` reading ``read_path`` (the input, or its recovered copy) for ``input_path``."""
     rerun = config.output.rerun if rerun is None else rerun
     png = config.output.png if png is None else png
     writing = outdir is not None
@@ -532,7 +565,7 @@ def run_plan(
         outdir = Path(outdir)
         paths = _output_paths(outdir, _stem(input_path), kind, config, rerun=rerun, png=png, replay=False)
         _check_outputs_free(paths, force)
-    prep = _prepare(input_path, kind, config, start, goal, timer)
+    prep = _prepare(read_path, kind, config, start, goal, timer)
     t0 = time.perf_counter()
     result = _stage_plan(prep.grid, prep.start, prep.goal, config, prep.obstacles)
     _fold_plan_timing(result, timer, time.perf_counter() - t0)
@@ -541,7 +574,7 @@ def run_plan(
         return RunOutcome(replace(result, timing=timing), {}, None, timing)
     with timer("write"):
         outdir.mkdir(parents=True, exist_ok=True)
-        sinks = _Sinks(paths, input_path, config, force=force, spawn=spawn, connect=connect)
+        sinks = _Sinks(paths, read_path, config, force=force, spawn=spawn, connect=connect)
         try:
             sinks.add(result, prep.log_time_ns, prep.map_data, prep.occupancy, timeline=False)
             sinks.close()
@@ -551,14 +584,17 @@ def run_plan(
     timing = timer.record()
     result = replace(result, timing=timing)
     document = _module("pipeline.plan_json").write_plan_json(
-        paths["plan_json"], result, config=config.to_dict(), input_info=_input_info(input_path, kind), timing=timing,
-        force=force,
+        paths["plan_json"], result, config=config.to_dict(), input_info=_input_info(input_path, kind, recovered),
+        timing=timing, force=force,
     )
     return RunOutcome(result, paths, document, timing)
 
 
-def _input_info(path: Path, kind: InputKind) -> dict[str, Any]:
-    return {"path": str(path), "kind": kind}
+def _input_info(path: Path, kind: InputKind, recovered: str | None = None) -> dict[str, Any]:
+    info: dict[str, Any] = {"path": str(path), "kind": kind}
+    if recovered is not None:
+        info["recovered"] = recovered
+    return info
 
 
 # --------------------------------------------------------------------------------------------

@@ -124,6 +124,8 @@ def _add_run_options(p: argparse.ArgumentParser, *, plan: bool) -> None:
     out.add_argument("--no-rerun", action="store_true", help="do not write the rerun .rrd recording")
     if plan:
         out.add_argument("--png", action="store_true", help="also render <stem>.png")
+        out.add_argument("--recover", action="store_true",
+                         help="read a damaged (e.g. truncated) .mcap log up to its last complete record and say what was skipped")
     out.add_argument("--force", action="store_true", help="overwrite existing outputs")
     viewer = out.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
@@ -240,8 +242,10 @@ def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         args.input, config,
         start=args.start or args.start_cell, goal=args.goal or args.goal_cell,
         outdir=args.outdir, rerun=False if args.no_rerun else None, png=True if args.png else None,
-        force=args.force, spawn=args.spawn, connect=args.connect,
+        force=args.force, spawn=args.spawn, connect=args.connect, recover=args.recover,
     )
+    if outcome.recovered:
+        err.write(f"{PROG}: warning: {outcome.recovered}\n")
     if args.json:
         from pipeline.plan_json import format_plan_json
 

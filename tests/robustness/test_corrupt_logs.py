@@ -231,3 +231,30 @@ def test_fuzz_seed_reads_and_decodes(tmp_path: Path) -> None:
     p = tmp_path / "seed.mcap"
     p.write_bytes(small_mcap(chunk_size=400))
     assert read_and_decode_log(p) == 8
+
+
+def test_recover_plans_on_the_readable_prefix_and_says_what_was_skipped(base_bytes: bytes, chunk_bounds: list[int],
+                                                                        tmp_path: Path) -> None:
+    p = tmp_path / "cut.mcap"
+    p.write_bytes(base_bytes[: chunk_bounds[-1] + 5])  # every chunk, then a few bytes of the next record
+    before = p.read_bytes()
+    status, _, err = plan_log(p, tmp_path)
+    assert_clean_error(status, err, "(--recover reads them)")
+    status, out, err = plan_log(p, tmp_path, "--recover")
+    assert status == 0 and out.startswith("ok;"), err
+    (line,) = err.splitlines()
+    assert line.startswith("hexpath: warning: recovered ") and f"skipped {len(before) - chunk_bounds[-1]} bytes" in line
+    assert p.read_bytes() == before
+    doc = (tmp_path / "out" / "cut.plan.json").read_text()
+    assert '"recovered"' in doc
+
+
+def test_recover_with_no_complete_chunk_is_a_clean_error(base_bytes: bytes, chunk_bounds: list[int], tmp_path: Path) -> None:
+    p = tmp_path / "head.mcap"
+    p.write_bytes(base_bytes[: chunk_bounds[0] + 3])
+    assert_clean_error(*plan_log(p, tmp_path, "--recover")[::2], "no complete chunk to recover")
+
+
+def test_recover_on_a_whole_log_reads_it_as_usual(base_log: Path, tmp_path: Path) -> None:
+    status, out, err = plan_log(base_log, tmp_path, "--recover")
+    assert status == 0 and err == "" and out.startswith("ok;")
