@@ -482,10 +482,28 @@ def _prepare(
         if kind == "log":
             map_data = _stage_log_map(input_path, config)
     if map_data.grid is not None:
+        _check_grid_ratio(map_data.grid.layout.r_c, config)
         return _Prepared(None, None, None, map_data.grid, start, goal, None)
     with timer("rasterise_inflate"):
         _, obstacles, occupancy, grid = _stage_hex_grids(map_data, config)
     return _Prepared(map_data, obstacles, occupancy, grid, start, goal, map_data.stamp_ns)
+
+
+def _check_grid_ratio(r_c: float, config: Config) -> None:
+    """RunError (INVALID_INPUT) when a ready grid's (.hexmap) r_c is too small for vehicle.r_min
+    under the model: the config checks its own r_c, but a .hexmap brings its own, and planning on
+    it would only end, after every re-search, in SMOOTHING_FAILED."""
+    from .config import MODEL_LIMITS
+
+    limit = MODEL_LIMITS[config.planner.model]
+    ratio = config.vehicle.r_min / r_c
+    if ratio > limit * (1 + 1e-9):
+        raise RunError(
+            Status.INVALID_INPUT,
+            f"the map's r_c = {r_c:g} m is too small for vehicle.r_min = {config.vehicle.r_min:g} m: r_min / r_c = "
+            f"{ratio:.4g} exceeds the {config.planner.model} model's limit {limit:g} "
+            f"(use vehicle.r_min <= {limit * r_c:.4g} or a map with r_c >= {config.vehicle.r_min / limit:.4g})",
+        )
 
 
 def _fold_plan_timing(result: PlanResult, timer: _Timer, elapsed: float) -> None:

@@ -329,7 +329,7 @@ def test_no_pose_and_no_goal_are_input_errors(stages, log_file, tmp_path, monkey
 def test_map_file_needs_start_and_goal(stages, tmp_path):
     f = tmp_path / "room.hexmap"
     f.write_text("unused")
-    stages.map_grid = HexGrid(Layout(1.0), 0, 0, np.full((3, 3), CellState.FREE, np.uint8))
+    stages.map_grid = HexGrid(Layout(2.0), 0, 0, np.full((3, 3), CellState.FREE, np.uint8))
     with pytest.raises(RunError, match="--start") as info:
         run_plan(f, Config(), outdir=None)
     assert info.value.code is Status.INVALID_INPUT
