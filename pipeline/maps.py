@@ -172,7 +172,10 @@ def read_image(path: str | Path) -> tuple[np.ndarray, int, bool]:
     else:
         import cv2
 
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        try:
+            img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        except cv2.error as exc:  # e.g. a header declaring more than CV_IO_MAX_IMAGE_PIXELS (2**30)
+            raise MapFormatError(path, f"OpenCV refuses the image: {str(exc).strip().splitlines()[-1]}") from None
         if img is None:
             raise MapFormatError(path, "OpenCV cannot decode the image (corrupt or unsupported format)")
         maxval = 65535 if img.dtype == np.uint16 else 255
