@@ -84,3 +84,22 @@ def test_inconsistent_occupancygrid_is_a_one_line_message_format_error(grid, wor
     with pytest.raises(MessageFormatError) as info:
         decode_occupancygrid(grid)
     assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_png_declaring_more_pixels_than_opencv_accepts_is_a_map_format_error(tmp_path) -> None:
+    import struct
+    import zlib
+
+    from pipeline.errors import MapFormatError
+    from pipeline.maps import read_map_yaml
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    header = struct.pack(">IIBBBBB", 40000, 40000, 8, 0, 0, 0, 0)  # 1.6e9 pixels, 100 bytes of data
+    (tmp_path / "huge.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+                                        + chunk(b"IDAT", zlib.compress(b"\0" * 100)) + chunk(b"IEND", b""))
+    (tmp_path / "huge.yaml").write_text("image: huge.png\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n")
+    with pytest.raises(MapFormatError, match="OpenCV refuses the image") as info:
+        read_map_yaml(tmp_path / "huge.yaml")
+    assert "\n" not in str(info.value)
