@@ -29,6 +29,9 @@ POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
 LASERSCAN = "sensor_msgs/msg/LaserScan"
 OCCUPANCYGRID = "nav_msgs/msg/OccupancyGrid"
 
+#: Largest point_step decoded (numpy's structured itemsize limit, 2**31 - 1 bytes).
+_MAX_POINT_STEP = 2**31 - 1
+
 #: sensor_msgs/PointField datatype codes -> numpy scalar type (byte order added per message).
 POINTFIELD_DTYPES: dict[int, str] = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 
@@ -113,6 +116,8 @@ def pointcloud2_xyz(msg: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     nbytes = len(msg.data)
     if point_step <= 0:
         raise MessageFormatError(POINTCLOUD2, f"point_step must be positive, got {point_step}")
+    if point_step > _MAX_POINT_STEP:  # numpy's itemsize is a C int; a real point is a few dozen bytes
+        raise MessageFormatError(POINTCLOUD2, f"point_step {point_step} exceeds {_MAX_POINT_STEP} bytes")
     if row_step < width * point_step:
         raise MessageFormatError(POINTCLOUD2, f"row_step {row_step} < width {width} x point_step {point_step}")
     if nbytes != height * row_step:
