@@ -56,6 +56,7 @@ def _cloud(height: int, width: int, point_step: int, row_step: int, nbytes: int)
         (_cloud(1, 4, 12, 40, 40), "row_step 40 < width 4 x point_step 12"),
         (_cloud(1, 2, 8, 16, 16), "exceeds point_step 8"),
         (_cloud(1, 2, 0, 0, 0), "point_step must be positive"),
+        (_cloud(0, 8, 2**31, 2**34 + 8, 0), "point_step 2147483648 exceeds"),  # empty, but the dtype would fail
     ],
 )
 def test_inconsistent_pointcloud2_is_a_one_line_message_format_error(cloud, words: str) -> None:
