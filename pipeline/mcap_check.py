@@ -101,7 +101,7 @@ def check_mcap(path: str | Path) -> McapLayout:
     prefix holds) when the file is not well formed."""
     layout = scan_mcap(path)
     if layout.error is not None:
-        prefix = (f"; the first {layout.complete_end} bytes ({layout.chunks} chunks) are intact (--recover reads them)"
+        prefix = (f"; the first {layout.complete_end} bytes ({layout.chunks} chunks) are intact (hexpath plan --recover reads them)"
                   if layout.chunks else "")
         raise CorruptLog(path, layout.error + prefix)
     return layout

@@ -97,7 +97,7 @@ def _jobs(args: argparse.Namespace, config: Any) -> list[Any]:
     inputs = B.discover_inputs(args.paths, exclude=[args.outdir])
     overrides = B.read_overrides(args.overrides_file, inputs) if args.overrides_file else {}
     shared = {"config": config, "rerun": False if args.no_rerun else None,
-              "png": True if args.png else None, "connect": args.connect}
+              "png": True if args.png else None, "connect": args.connect, "recover": args.recover}
     jobs = []
     for path, subdir in zip(inputs, B.assign_output_dirs(inputs)):
         o = overrides.get(path, B.EndpointOverride())

@@ -239,7 +239,7 @@ def test_recover_plans_on_the_readable_prefix_and_says_what_was_skipped(base_byt
     p.write_bytes(base_bytes[: chunk_bounds[-1] + 5])  # every chunk, then a few bytes of the next record
     before = p.read_bytes()
     status, _, err = plan_log(p, tmp_path)
-    assert_clean_error(status, err, "(--recover reads them)")
+    assert_clean_error(status, err, "(hexpath plan --recover reads them)")
     status, out, err = plan_log(p, tmp_path, "--recover")
     assert status == 0 and out.startswith("ok;"), err
     (line,) = err.splitlines()
