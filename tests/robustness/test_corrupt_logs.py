@@ -258,3 +258,13 @@ def test_recover_with_no_complete_chunk_is_a_clean_error(base_bytes: bytes, chun
 def test_recover_on_a_whole_log_reads_it_as_usual(base_log: Path, tmp_path: Path) -> None:
     status, out, err = plan_log(base_log, tmp_path, "--recover")
     assert status == 0 and err == "" and out.startswith("ok;")
+
+
+def test_batch_recover_passes_the_option_to_each_plan(base_bytes: bytes, chunk_bounds: list[int], tmp_path: Path) -> None:
+    p = tmp_path / "in" / "cut.mcap"
+    p.parent.mkdir()
+    p.write_bytes(base_bytes[: chunk_bounds[-1] + 5])
+    status, _, err = cli("batch", str(p), "-o", str(tmp_path / "out"), "--no-rerun", "--recover")
+    assert status == 0, err
+    (doc,) = (tmp_path / "out").rglob("cut.plan.json")
+    assert '"recovered"' in doc.read_text()
