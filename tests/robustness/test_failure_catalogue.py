@@ -1,4 +1,4 @@
-"""Every failure code and exit status of docs/failures.md, produced through ``main([...])`` on real
+"""Every failure code and exit status of the README's failure catalogue, produced through ``main([...])`` on real
 inputs: the status, the code in the one stderr line, and no traceback."""
 
 from __future__ import annotations
