@@ -70,9 +70,16 @@ def test_every_sample_log_gives_a_certified_path(tmp_path, capsys, name):
 
 
 @pytest.mark.slow
-def test_identical_input_gives_identical_plans(tmp_path, capsys):
-    _, first, _ = _plan(tmp_path / "a", "parking_lot")
-    _, second, _ = _plan(tmp_path / "b", "parking_lot")
+def test_identical_input_gives_identical_outputs(tmp_path, capsys):
+    """The output MCAP and the PNG are byte-identical; the plan JSON differs only in its wall-clock
+    fields (``timing``, ``search.time_s``). The .rrd is not compared: rerun stamps every recording
+    with its own id and wall-clock times."""
+    _, first, out_a = _plan(tmp_path / "a", "parking_lot", "--png")
+    _, second, out_b = _plan(tmp_path / "b", "parking_lot", "--png")
+    for suffix in (".hexpath.mcap", ".png"):
+        a = (Path(out_a) / f"parking_lot{suffix}").read_bytes()
+        b = (Path(out_b) / f"parking_lot{suffix}").read_bytes()
+        assert a == b, suffix
     for doc in (first, second):
         doc.pop("timing")
         doc["search"].pop("time_s")
