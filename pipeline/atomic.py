@@ -121,3 +121,28 @@ def _fsync_dir(directory: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+class Aborted(Exception):
+    """Thrown into an entered atomic_path / atomic_output context to make it discard its temp file."""
+
+
+def discard(ctx) -> None:
+    """Exit an entered atomic context (or an ExitStack holding one) so that nothing is published."""
+    try:
+        ctx.__exit__(Aborted, Aborted(), None)
+    except Aborted:
+        pass
+
+
+class CloseOrAbort:
+    """Mixin for writers with ``close()`` and ``abort()``: ``with`` closes on success, aborts on error."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

@@ -255,16 +255,21 @@ def _number(meta: dict[str, object], key: str, path: Path, default: float | None
     return float(v)
 
 
+def _read_text(path: Path, kind: str) -> str:
+    """A map file's UTF-8 text; InputNotFound when absent, MapFormatError when unreadable."""
+    if not path.is_file():
+        raise InputNotFound(path, kind)
+    try:
+        return path.read_text(encoding="utf-8")
+    except (UnicodeDecodeError, OSError) as exc:
+        raise MapFormatError(path, f"cannot read {kind}: {exc}") from exc
+
+
 def read_map_yaml(path: str | Path) -> OccupancyRaster:
     """A map_server map (``.yaml`` naming an image) as an OccupancyRaster, exactly as map_server
     publishes it (see the module doc). Raises InputNotFound, MapFormatError."""
     path = Path(path)
-    if not path.is_file():
-        raise InputNotFound(path, "map yaml")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (UnicodeDecodeError, OSError) as exc:
-        raise MapFormatError(path, f"cannot read yaml: {exc}") from exc
+    text = _read_text(path, "map yaml")
     meta = parse_map_yaml(text, path)
     image = meta.get("image")
     if not isinstance(image, str) or not image:
@@ -302,12 +307,7 @@ def read_map_yaml(path: str | Path) -> OccupancyRaster:
 def read_hexmap(path: str | Path) -> HexGrid:
     """A .hexmap file as a HexGrid; raises InputNotFound or MapFormatError (with the line)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputNotFound(path, "hexmap")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (UnicodeDecodeError, OSError) as exc:
-        raise MapFormatError(path, f"cannot read: {exc}") from exc
+    text = _read_text(path, "hexmap")
     try:
         return parse_hexmap(text)
     except HexmapParseError as exc:

@@ -48,7 +48,7 @@ from mcap.writer import CompressionType
 from hexgrid import HexGrid
 from planner.results import PlanResult, TraceState
 
-from .atomic import atomic_output
+from .atomic import CloseOrAbort, atomic_output, discard
 from .errors import CorruptLog, InputNotFound, UnsupportedInput
 from .hexdraw import class_colour, grid_classes, hex_triangles, trace_classes
 from .ros_mcap import LATCHED_QOS, RosMcapWriter, typestore
@@ -421,7 +421,7 @@ def _search_cdr(log_time_ns: int, result: PlanResult) -> bytes:
 # --- the writer ---------------------------------------------------------------------------------
 
 
-class MCAPOutput:
+class MCAPOutput(CloseOrAbort):
     """Streaming writer of the output MCAP (see the module docstring).
 
     Args:
@@ -563,20 +563,4 @@ class MCAPOutput:
         if self._closed:
             return
         self._closed = True
-        try:
-            raise _Aborted
-        except _Aborted:
-            self._stack.__exit__(*sys.exc_info())
-
-    def __enter__(self) -> "MCAPOutput":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
-
-class _Aborted(Exception):
-    """Raised into the atomic-output context to make it discard the temporary file."""
+        discard(self._stack)

@@ -31,7 +31,7 @@ import rerun.blueprint as rrb
 from hexgrid import HexGrid, OccupancyRaster
 from planner.results import PlanResult, TraceState
 
-from .atomic import atomic_path
+from .atomic import CloseOrAbort, atomic_path, discard
 from .hexdraw import class_colour, curvature_colours, endpoint_pose, grid_classes, raster_points, trace_classes
 
 __all__ = [
@@ -194,7 +194,7 @@ def log_curvature(rec: rr.RecordingStream, result: PlanResult, log_time_ns: int 
                      columns=rr.Scalars.columns(scalars=np.asarray(sp.kappa, dtype=float)))
 
 
-class RerunOutput:
+class RerunOutput(CloseOrAbort):
     """A rerun recording of one plan or of a replay, saved atomically to ``path`` on :meth:`close`.
 
     Args:
@@ -273,24 +273,7 @@ class RerunOutput:
         self._closed = True
         self.rec.disconnect()
         if self._atomic is not None:
-            exc = _Aborted()
-            try:
-                self._atomic.__exit__(_Aborted, exc, None)
-            except _Aborted:
-                pass
-
-    def __enter__(self) -> "RerunOutput":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
-
-class _Aborted(Exception):
-    """Thrown into the atomic-path context to discard the temporary file."""
+            discard(self._atomic)
 
 
 class NullRerunOutput:
