@@ -211,26 +211,39 @@ def astar_kernel(
 
 
 @njit(cache=True)
-def bfs_steps(free, offsets, source):
-    """Unit-step hex distance from ``source`` to every padded cell through free cells (int32,
-    -1 where unreachable). The source itself counts as reachable even when not free."""
-    n = free.shape[0]
-    dist = np.full(n, -1, dtype=np.int32)
-    queue = np.empty(n, dtype=np.int64)
-    dist[source] = 0
+def _bfs_into(out, queue, free, offsets, source):
+    """Unit-step hex BFS from ``source`` through free cells into ``out`` (float, inf where
+    unreachable; the source counts as reached even when not free). ``queue`` is scratch of at
+    least len(out) int64; on return ``queue[:n]`` holds the ``n`` reached cells, which is returned."""
+    out[:] = np.inf
+    out[source] = 0.0
     queue[0] = source
     head = 0
     tail = 1
     while head < tail:
         c = queue[head]
         head += 1
-        dc = dist[c] + 1
+        dc = out[c] + 1.0
         for d in range(6):
             c2 = c + offsets[d]
-            if free[c2] and dist[c2] < 0:
-                dist[c2] = dc
+            if free[c2] and out[c2] == np.inf:
+                out[c2] = dc
                 queue[tail] = c2
                 tail += 1
+    return tail
+
+
+@njit(cache=True)
+def bfs_steps(free, offsets, source):
+    """Unit-step hex distance from ``source`` to every padded cell through free cells (int32,
+    -1 where unreachable). The source itself counts as reachable even when not free."""
+    n = free.shape[0]
+    out = np.empty(n, dtype=np.float64)
+    _bfs_into(out, np.empty(n, dtype=np.int64), free, offsets, source)
+    dist = np.full(n, -1, dtype=np.int32)
+    for c in range(n):
+        if out[c] != np.inf:
+            dist[c] = np.int32(out[c])
     return dist
 
 
@@ -270,21 +283,7 @@ def fill_obstacle_aware(out, queue, free, offsets, goal_flat, width, q0, r0, goa
     """``w_n`` x max(unit-step hex BFS distance from the goal through free cells, euclidean) into
     out; inf where the goal is unreachable. ``queue`` is scratch of at least len(out) int64."""
     pw = width + 2
-    out[:] = np.inf
-    out[goal_flat] = 0.0
-    queue[0] = goal_flat
-    head = 0
-    tail = 1
-    while head < tail:
-        c = queue[head]
-        head += 1
-        dc = out[c] + 1.0
-        for d in range(6):
-            c2 = c + offsets[d]
-            if free[c2] and out[c2] == np.inf:
-                out[c2] = dc
-                queue[tail] = c2
-                tail += 1
+    tail = _bfs_into(out, queue, free, offsets, goal_flat)
     for k in range(tail):
         c = queue[k]
         out[c] = w_n * max(out[c], _euclid(c, pw, q0, r0, goal_q, goal_r))
