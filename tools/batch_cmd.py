@@ -39,7 +39,7 @@ exit status: 0 all ok; 1 some input had no path; 2 unusable arguments or some in
 def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``batch`` on the ``hexpath`` sub-parsers (every ``plan`` option, plus the batch
     ones); the command is ``args.func(args, out, err) -> int`` like the others."""
-    from tools.cli import _add_run_options
+    from tools.cli import add_run_options
 
     p = subparsers.add_parser(
         "batch", help="plan many inputs on all cores or on a Ray cluster",
@@ -47,7 +47,7 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
         "in parallel, skipping inputs whose outputs are already complete.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", metavar="PATH", help="inputs, directories or glob patterns")
-    _add_run_options(p, plan=True)
+    add_run_options(p, plan=True)
     g = p.add_argument_group("batch")
     run = g.add_mutually_exclusive_group()
     run.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: all cores)")
@@ -118,15 +118,15 @@ def cmd_batch(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     import json
 
     from pipeline import batch as B
-    from tools.cli import _config, _error, _print_verbose
+    from tools.cli import print_error, print_verbose, resolve_config
     from tools.progress import ProgressBar
 
     if args.spawn:
-        _error(err, "INVALID_INPUT", "--spawn would open one viewer per input; use --connect ADDR")
+        print_error(err, "INVALID_INPUT", "--spawn would open one viewer per input; use --connect ADDR")
         return 2
-    config = _config(args)
+    config = resolve_config(args)
     if args.verbose:
-        _print_verbose(config, err)
+        print_verbose(config, err)
     try:
         jobs = _jobs(args, config)
         with ProgressBar("batch", len(jobs), stream=err, enabled=args.progress) as bar:
@@ -137,7 +137,7 @@ def cmd_batch(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                                  ray_num_cpus=args.ray_num_cpus, ray_max_retries=args.ray_max_retries,
                                  force=args.force, progress=progress)
     except B.BatchError as e:
-        _error(err, "INVALID_INPUT", str(e))
+        print_error(err, "INVALID_INPUT", str(e))
         return 2
     if args.json:
         out.write("".join(json.dumps(s.as_dict()) + "\n" for s in result.summaries))

@@ -32,9 +32,22 @@ if str(REPO) not in sys.path:
 
 from pipeline.mcap_output import MCAPOutput, file_sha256  # noqa: E402
 from pipeline.ros_mcap import RosMcapWriter, typestore  # noqa: E402
-from tests.pipeline.handmade import CONFIG, make_plan  # noqa: E402
+from hexgrid import HexGrid, Layout  # noqa: E402
+from planner.planning import plan as plan_path  # noqa: E402
+from planner.results import PlanResult  # noqa: E402
 
 CLOUD_BYTES = 1 << 20
+R_MIN = 1.5
+CONFIG = {"vehicle": {"r_min": R_MIN, "footprint_radius": 0.3}, "grid": {"r_c": 0.45}}
+
+
+def make_plan() -> PlanResult:
+    """A real certified plan across an open 40 x 40 hex grid (the output's own part is small; the
+    benchmark is the copy-through of the input)."""
+    grid = HexGrid(Layout(0.45), 0, 0, np.zeros((40, 40), dtype=np.uint8))
+    result = plan_path(grid, (2, 5), (30, 30), r_min=R_MIN)
+    assert result.ok, result.message
+    return result
 T0 = 1_700_000_000_000_000_000
 
 

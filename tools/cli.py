@@ -105,7 +105,8 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
                    help="print the resolved config and stage timings; tracebacks for unexpected errors")
 
 
-def _add_run_options(p: argparse.ArgumentParser, *, plan: bool) -> None:
+def add_run_options(p: argparse.ArgumentParser, *, plan: bool) -> None:
+    """Add the start/goal, output and config options shared by ``plan``, ``replay`` and ``batch``."""
     ends = p.add_argument_group("start and goal" + (" (for a log: the last recorded pose and goal)" if plan else ""))
     start = ends.add_mutually_exclusive_group()
     start.add_argument("--start", type=parse_pose, metavar="X,Y[,YAW]",
@@ -150,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("input", metavar="INPUT",
                    help="a log (.mcap, rosbag2 folder or .db3, ROS 1 .bag), a map_server .yaml, a .hexmap, or a .pcd/.ply cloud")
-    _add_run_options(p, plan=True)
+    add_run_options(p, plan=True)
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser(
@@ -163,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit status: 0 when some plan succeeded, 1 when none did, 2 unusable input or arguments.",
     )
     p.add_argument("log", metavar="LOG", help="a log (.mcap, rosbag2 folder or .db3, ROS 1 .bag)")
-    _add_run_options(p, plan=False)
+    add_run_options(p, plan=False)
     progress = p.add_mutually_exclusive_group()
     progress.add_argument("--progress", action="store_true", default=None,
                           help="draw the progress bar even when stderr is not a terminal")
@@ -200,13 +201,15 @@ def build_parser() -> argparse.ArgumentParser:
 # commands
 
 
-def _config(args: argparse.Namespace):
+def resolve_config(args: argparse.Namespace):
+    """The Config from ``--config`` and ``--set`` (raises pipeline.config.ConfigError)."""
     from pipeline.config import load_config
 
     return load_config(args.config, args.overrides)
 
 
-def _print_verbose(config, stream: TextIO) -> None:
+def print_verbose(config, stream: TextIO) -> None:
+    """Write the resolved configuration as TOML (``--verbose``)."""
     from pipeline.config import format_toml
 
     stream.write(f"# resolved configuration (r_c = {config.r_c:.6g} m, sample_spacing = {config.sample_spacing:.6g} m)\n")
@@ -233,9 +236,9 @@ def _summary_line(outcome) -> str:
 
 
 def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    config = _config(args)
+    config = resolve_config(args)
     if args.verbose:
-        _print_verbose(config, err)
+        print_verbose(config, err)
     from pipeline.runner import run_plan
 
     outcome = run_plan(
@@ -255,16 +258,16 @@ def cmd_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.verbose:
         _print_timing(outcome.timing, err)
     if not outcome.result.ok:
-        _error(err, outcome.result.status.value, outcome.result.message)
+        print_error(err, outcome.result.status.value, outcome.result.message)
     return outcome.exit_status
 
 
 def cmd_replay(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     import json
 
-    config = _config(args)
+    config = resolve_config(args)
     if args.verbose:
-        _print_verbose(config, err)
+        print_verbose(config, err)
     from pipeline.runner import run_replay
 
     from .progress import ProgressBar
@@ -285,9 +288,9 @@ def cmd_replay(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         _print_timing(outcome.timing, err)
     if outcome.exit_status != EXIT_OK:
         if outcome.steps:
-            _error(err, "NO_VALID_PATH", f"none of {len(outcome.steps)} plans succeeded")
+            print_error(err, "NO_VALID_PATH", f"none of {len(outcome.steps)} plans succeeded")
         else:
-            _error(err, "NO_MAP", "no map update to plan on (none with a recorded pose and goal before it)")
+            print_error(err, "NO_MAP", "no map update to plan on (none with a recorded pose and goal before it)")
     return outcome.exit_status
 
 
@@ -306,7 +309,7 @@ def _replay_text(summary: dict[str, Any], outputs: dict[str, Any]) -> str:
 
 
 def cmd_primitives(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    config = _config(args)
+    config = resolve_config(args)
     if args.compute:
         from planner.primitive_costs import format_comparison_table
 
@@ -321,7 +324,7 @@ def cmd_primitives(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 def cmd_config(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from pipeline.config import dump_defaults, format_toml
 
-    out.write(dump_defaults() if args.dump else format_toml(_config(args)))
+    out.write(dump_defaults() if args.dump else format_toml(resolve_config(args)))
     return EXIT_OK
 
 
@@ -329,7 +332,8 @@ def cmd_config(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 # errors
 
 
-def _error(err: TextIO, code: str, message: str) -> None:
+def print_error(err: TextIO, code: str, message: str) -> None:
+    """The one-line error every command prints: ``hexpath: error: CODE: message``."""
     err.write(f"{PROG}: error: {code}: {' '.join(str(message).split())}\n")
 
 
@@ -366,7 +370,7 @@ def main(argv: Sequence[str] | None = None, *, stdout: TextIO | None = None, std
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        _error(err, "INVALID_INPUT", str(exc))
+        print_error(err, "INVALID_INPUT", str(exc))
         return EXIT_INPUT
     except SystemExit as exc:  # --help and --version exit through argparse
         return int(exc.code or 0)
@@ -385,10 +389,10 @@ def main(argv: Sequence[str] | None = None, *, stdout: TextIO | None = None, std
             traceback.print_exc(file=err)
         if known is not None:
             status, code = known
-            _error(err, code, _describe(exc))
+            print_error(err, code, _describe(exc))
             return status
         hint = "" if args.verbose else " (run with --verbose for the traceback)"
-        _error(err, "INTERNAL_ERROR", f"{type(exc).__name__}: {exc}{hint}")
+        print_error(err, "INTERNAL_ERROR", f"{type(exc).__name__}: {exc}{hint}")
         return EXIT_NO_PATH
 
 
