@@ -26,7 +26,10 @@ The output obstacle points are deduplicated on a 2-D grid of ``voxel_m``.
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -191,14 +194,24 @@ def _map_frame(buf: TransformBuffer, requested: str | None) -> str | None:
 
 
 def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, frame: str | None,
-                cfg: CloudConfig, at_time_ns: int | None = None) -> tuple[VoxelAccumulator, str, int | None]:
-    """Second pass: every cloud/scan on ``topic`` logged at or before ``at_time_ns`` (default: all)
-    into voxels in ``frame``."""
+                cfg: CloudConfig, times_ns: Sequence[int | None], source: str) -> Iterator[MapData]:
+    """Second pass: every cloud/scan on ``topic`` into voxels in ``frame``; yields the map as it
+    stood at each of ``times_ns`` (ascending; None = the end of the log) from the one pass."""
     acc = VoxelAccumulator(cfg.voxel_m)
     last_stamp = None
+    pending = list(times_ns)
+
+    def snapshot() -> MapData:
+        md = _points_map(acc.points(), cfg, source, frame or "", last_stamp, planar=(kind == "scan"))
+        md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
+        return md
+
     for m in log.messages([topic]):
-        if at_time_ns is not None and m.log_time_ns > at_time_ns:
-            break  # messages come in log-time order: the map as it stood at at_time_ns
+        while pending and pending[0] is not None and m.log_time_ns > pending[0]:
+            pending.pop(0)  # messages come in log-time order: the map as it stood at that time
+            yield snapshot()
+        if not pending:
+            return
         header = m.msg.header
         t = stamp_ns(header) or m.log_time_ns  # some drivers leave the stamp zero: use the log time
         sensor = str(header.frame_id).lstrip("/")
@@ -216,51 +229,65 @@ def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, fra
         else:
             acc.add_points(decode_laserscan(m.msg), matrix)
         last_stamp = t if last_stamp is None else max(last_stamp, t)
-    return acc, frame or "", last_stamp
+    for _ in pending:
+        yield snapshot()
 
 
-def _latest_grid(log: LogReader, topic: str, at_time_ns: int | None):
-    """The last OccupancyGrid on ``topic`` with log time <= at_time_ns (or the last one)."""
+def _grids(log: LogReader, topic: str, times_ns: Sequence[int | None], source: str) -> Iterator[MapData]:
+    """The last OccupancyGrid on ``topic`` with log time <= each of ``times_ns`` (None: the last)."""
+    pending = list(times_ns)
     chosen = None
+
+    def snapshot() -> MapData:
+        if chosen is None:
+            raise TopicNotFound(topic, [(t.topic, t.msgtype) for t in log.topics()],
+                                kind=f"OccupancyGrid before t={pending[0]} ns")
+        r = decode_occupancygrid(chosen.msg)
+        return _raster_map(r, source, str(chosen.msg.header.frame_id).lstrip("/"), stamp_ns(chosen.msg.header))
+
     for m in log.messages([topic]):
-        if at_time_ns is not None and m.log_time_ns > at_time_ns:
-            break
+        while pending and pending[0] is not None and m.log_time_ns > pending[0]:
+            yield snapshot()
+            pending.pop(0)
+        if not pending:
+            return
         chosen = m
-    return chosen
+    while pending:
+        yield snapshot()
+        pending.pop(0)
 
 
-def build_map_from_log(
+def map_snapshots(
     path: str | Path,
+    times_ns: Sequence[int | None],
     *,
     map_topic: str | None = None,
     cloud_topic: str | None = None,
     scan_topic: str | None = None,
-    at_time_ns: int | None = None,
     frame: str | None = None,
     config: CloudConfig | None = None,
-) -> MapData:
-    """A map from a log: the OccupancyGrid at ``at_time_ns`` (default the latest), else the
-    PointCloud2 clouds, else the LaserScans logged up to ``at_time_ns`` (default all), accumulated
-    in the map frame (module doc).
+) -> Iterator[MapData]:
+    """The map of a log as it stood at each of ``times_ns`` (ascending log times in ns; None = the
+    whole log), from ONE pass over it: the OccupancyGrid valid at that time, else the PointCloud2
+    clouds, else the LaserScans logged up to that time, accumulated in the map frame (module doc).
+    Each snapshot equals ``build_map_from_log(at_time_ns=t)``; replay uses this so that a log with
+    n map updates is read once, not n times.
 
-    Naming a topic selects that source. Raises TopicNotFound / AmbiguousTopic, NoMapData,
-    TransformNotFound, EmptyCloud, NoFreeCell, CorruptLog, MessageFormatError.
+    Naming a topic selects that source. Raises (when the snapshot that needs it is taken)
+    TopicNotFound / AmbiguousTopic, NoMapData, TransformNotFound, EmptyCloud, NoFreeCell,
+    CorruptLog, MessageFormatError; ValueError for unsorted times or several named topics.
     """
+    if any(a is None or (b is not None and b < a) for a, b in itertools.pairwise(times_ns)):
+        raise ValueError("times_ns must be ascending, with None (the end of the log) only last")
     cfg = config or CloudConfig()
+    named = [t for t in (map_topic, cloud_topic, scan_topic) if t is not None]
+    if len(named) > 1:
+        raise ValueError("name at most one of map_topic, cloud_topic, scan_topic")
     with LogReader(path) as log:
-        source = str(path)
-        named = [t for t in (map_topic, cloud_topic, scan_topic) if t is not None]
-        if len(named) > 1:
-            raise ValueError("name at most one of map_topic, cloud_topic, scan_topic")
         if map_topic is not None or (not named and log.find_topics("map")):
             topic = log.find_topic("map", map_topic)
-            m = _latest_grid(log, topic, at_time_ns)
-            if m is None:
-                raise TopicNotFound(topic, [(t.topic, t.msgtype) for t in log.topics()],
-                                    kind=f"OccupancyGrid before t={at_time_ns} ns")
-            r = decode_occupancygrid(m.msg)
-            return _raster_map(r, f"{source}:{topic}", str(m.msg.header.frame_id).lstrip("/"),
-                               stamp_ns(m.msg.header))
+            yield from _grids(log, topic, times_ns, f"{path}:{topic}")
+            return
         if cloud_topic is not None or (not named and log.find_topics("pointcloud")):
             kind, topic = "pointcloud", log.find_topic("pointcloud", cloud_topic)
         elif scan_topic is not None or log.find_topics("scan"):
@@ -268,10 +295,23 @@ def build_map_from_log(
         else:
             raise NoMapData(path, [(t.topic, t.msgtype) for t in log.topics()])
         buf = read_transforms(log, cfg.tf_tolerance_ns)
-        acc, used_frame, stamp = _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg, at_time_ns)
-        md = _points_map(acc.points(), cfg, f"{source}:{topic}", used_frame, stamp, planar=(kind == "scan"))
-        md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
-        return md
+        yield from _accumulate(log, topic, kind, buf, _map_frame(buf, frame), cfg, times_ns, f"{path}:{topic}")
+
+
+def build_map_from_log(path: str | Path, *, at_time_ns: int | None = None, **options) -> MapData:
+    """A map from a log: the OccupancyGrid at ``at_time_ns`` (default the latest), else the
+    PointCloud2 clouds, else the LaserScans logged up to ``at_time_ns`` (default all), accumulated
+    in the map frame (module doc). ``options``: ``map_topic``, ``cloud_topic``, ``scan_topic``,
+    ``frame``, ``config`` as for :func:`map_snapshots`, whose single snapshot this is.
+
+    Naming a topic selects that source. Raises TopicNotFound / AmbiguousTopic, NoMapData,
+    TransformNotFound, EmptyCloud, NoFreeCell, CorruptLog, MessageFormatError.
+    """
+    snapshots = map_snapshots(path, [at_time_ns], **options)
+    try:
+        return next(snapshots)
+    finally:
+        snapshots.close()
 
 
 def load_map(path: str | Path, *, config: CloudConfig | None = None, **log_options) -> MapData:
@@ -306,6 +346,42 @@ def load_map(path: str | Path, *, config: CloudConfig | None = None, **log_optio
 # --------------------------------------------------------------------------- poses
 
 
+def pose_lookup(
+    log: LogReader,
+    *,
+    base_frame: str = "base_link",
+    frame: str | None = None,
+    tolerance_ns: int = DEFAULT_TOLERANCE_NS,
+) -> Callable[[int | None], StampedPose2D]:
+    """Read an open log's TF (or, without TF for ``base_frame``, its Odometry) once; returns
+    ``pose_at(time_ns)``: the pose of ``base_frame`` in the map frame (``map``, else ``odom``; or
+    ``frame``) at ``time_ns`` (None: the latest time every dynamic transform of the chain covers;
+    Odometry: the last message at or before it). ``pose_at`` raises TransformNotFound when there
+    is no pose for that time."""
+    buf = read_transforms(log, tolerance_ns)
+    target = _map_frame(buf, frame)
+    if target is not None and buf.has_frame(base_frame):
+
+        def from_tf(time_ns: int | None) -> StampedPose2D:
+            t = time_ns if time_ns is not None else buf.latest_time_ns(target, base_frame)
+            x, y, yaw = buf.pose_2d(target, base_frame, t)
+            return StampedPose2D(x, y, yaw, target, int(t))
+
+        return from_tf
+    odometry = [(m.log_time_ns, m.msg) for m in log.messages([log.find_topic("odometry")])] if log.find_topics("odometry") else []
+    times = [t for t, _ in odometry]
+
+    def from_odometry(time_ns: int | None) -> StampedPose2D:
+        k = len(odometry) if time_ns is None else bisect.bisect_right(times, time_ns)
+        if k == 0:
+            raise TransformNotFound(frame or "map", base_frame, time_ns,
+                                    f"no TF for {base_frame!r} and no Odometry messages in the log"
+                                    + ("" if not odometry else " at or before that time"))
+        return decode_odometry(odometry[k - 1][1])
+
+    return from_odometry
+
+
 def vehicle_pose(
     path: str | Path,
     time_ns: int | None = None,
@@ -321,22 +397,7 @@ def vehicle_pose(
     last) is used. Raises TransformNotFound when neither gives a pose.
     """
     with LogReader(path) as log:
-        buf = read_transforms(log, tolerance_ns)
-        target = _map_frame(buf, frame)
-        if target is not None and buf.has_frame(base_frame):
-            t = time_ns if time_ns is not None else buf.latest_time_ns(target, base_frame)
-            x, y, yaw = buf.pose_2d(target, base_frame, t)
-            return StampedPose2D(x, y, yaw, target, int(t))
-        if log.find_topics("odometry"):
-            best = None
-            for m in log.messages([log.find_topic("odometry")]):  # AmbiguousTopic if several
-                if time_ns is not None and m.log_time_ns > time_ns:
-                    break
-                best = m
-            if best is not None:
-                return decode_odometry(best.msg)
-        raise TransformNotFound(frame or "map", base_frame, time_ns,
-                                f"no TF for {base_frame!r} and no Odometry messages in the log")
+        return pose_lookup(log, base_frame=base_frame, frame=frame, tolerance_ns=tolerance_ns)(time_ns)
 
 
 def last_goal(path: str | Path, topic: str | None = None) -> StampedPose2D | None:

@@ -232,25 +232,42 @@ def _stage_read_map_file(path: Path, config: Config):
     return _module("pipeline.mapping").load_map(path, config=_cloud_config(config))
 
 
-def _stage_log_map(path: Path, config: Config, at_ns: int | None = None):
-    """MapData of a log at ``at_ns`` (default: all of it): its OccupancyGrid, else its clouds or scans."""
+def _map_options(config: Config) -> dict[str, Any]:
     m = config.map
-    return _module("pipeline.mapping").build_map_from_log(
-        path, map_topic=m.topic("map"), cloud_topic=m.topic("cloud"), scan_topic=m.topic("scan"),
-        at_time_ns=at_ns, frame=m.map_frame, config=_cloud_config(config),
-    )
+    return {"map_topic": m.topic("map"), "cloud_topic": m.topic("cloud"), "scan_topic": m.topic("scan"),
+            "frame": m.map_frame, "config": _cloud_config(config)}
 
 
-def _stage_vehicle_pose(path: Path, config: Config, at_ns: int | None = None) -> Pose:
-    """The recorded map -> base_link pose (the latest, or at ``at_ns``); RunError NO_POSE if none."""
+def _stage_log_map(path: Path, config: Config):
+    """MapData of a whole log: its OccupancyGrid, else its clouds or scans."""
+    return _module("pipeline.mapping").build_map_from_log(path, at_time_ns=None, **_map_options(config))
+
+
+def _stage_log_maps(path: Path, config: Config, times_ns: Sequence[int]) -> Iterator[Any]:
+    """MapData of a log as it stood at each of ``times_ns`` (ascending), from one pass (replay)."""
+    return _module("pipeline.mapping").map_snapshots(path, times_ns, **_map_options(config))
+
+
+def _stage_pose_lookup(log: Any, config: Config) -> Callable[[int | None], Pose]:
+    """``pose_at(t)``: the recorded map -> base_link pose at ``t`` (None: the latest) of an open
+    log, whose TF is read once; RunError NO_POSE where there is none."""
     errors = _module("pipeline.errors")
-    try:
-        p = _module("pipeline.mapping").vehicle_pose(
-            path, at_ns, base_frame=config.map.base_frame, frame=config.map.map_frame
-        )
-    except errors.TransformNotFound as exc:
-        raise RunError(Status.NO_POSE, f"{exc}; give --start or --start-cell") from None
-    return Pose(p.x, p.y, p.yaw)
+    lookup = _module("pipeline.mapping").pose_lookup(log, base_frame=config.map.base_frame, frame=config.map.map_frame)
+
+    def pose_at(t_ns: int | None) -> Pose:
+        try:
+            p = lookup(t_ns)
+        except errors.TransformNotFound as exc:
+            raise RunError(Status.NO_POSE, f"{exc}; give --start or --start-cell") from None
+        return Pose(p.x, p.y, p.yaw)
+
+    return pose_at
+
+
+def _stage_vehicle_pose(path: Path, config: Config) -> Pose:
+    """The latest recorded map -> base_link pose; RunError NO_POSE if none."""
+    with _module("pipeline.sources").LogReader(path) as log:
+        return _stage_pose_lookup(log, config)(None)
 
 
 def _as_goal(p: Any, config: Config) -> Pose:
@@ -646,7 +663,8 @@ def run_replay(
     """Replan at every map update of ``log_path`` from the vehicle's pose at that time to the goal
     valid at that time (or the fixed ``start`` / ``goal``), writing every plan into the output MCAP
     at its log time and onto the rerun timeline, plus ``<stem>.replay.json`` (per-plan rows and
-    the summary). ``progress(done, total)`` is called as map updates are processed.
+    the summary). ``progress(done, total)`` is called as the plans are made (``total``: the map
+    updates that have a pose and a goal). The log is read once for all the maps.
 
     Map updates: every OccupancyGrid, or every ``[replay] every_n_clouds``-th cloud / scan (and
     the last). Updates without a pose or a goal yet are skipped; a failed plan is a step with its
@@ -666,24 +684,18 @@ def run_replay(
     with timer("read"):
         times = _stage_update_times(log_path, config)
         goals = [] if goal is not None else _stage_goals(log_path, config)
+        todo = _replay_endpoints(log_path, config, times, start, goal, goals)
     outdir.mkdir(parents=True, exist_ok=True)
     sinks = _Sinks(paths, log_path, config, force=force, spawn=spawn, connect=connect)
     steps: list[ReplayStep] = []
     layout = previous = None
+    snapshots = _stage_log_maps(log_path, config, [t for t, _, _ in todo])
     try:
-        for k, t_ns in enumerate(times):
+        for k, (t_ns, pose, g) in enumerate(todo):
             if progress is not None and k:
-                progress(k, len(times))
-            g = goal if goal is not None else next((p for t, p in reversed(goals) if t <= t_ns), None)
-            if g is None:  # no goal yet at this time
-                continue
-            with timer("read"):
-                try:
-                    pose = start if start is not None else _stage_vehicle_pose(log_path, config, at_ns=t_ns)
-                except RunError:  # no pose yet at this time
-                    continue
+                progress(k, len(todo))
             with timer("map"):
-                map_data = _stage_log_map(log_path, config, at_ns=t_ns)
+                map_data = next(snapshots)
             with timer("rasterise_inflate"):
                 layout, obstacles, occupancy, grid = _stage_hex_grids(map_data, config, layout)
             t0 = time.perf_counter()
@@ -705,15 +717,36 @@ def run_replay(
             if result.ok:
                 previous = result
         if progress is not None:
-            progress(len(times), len(times))
+            progress(len(todo), len(todo))
         with timer("write"):
             sinks.close()
     except BaseException:
         sinks.abort()
         raise
+    finally:
+        snapshots.close()
     outcome = ReplayOutcome(tuple(steps), paths, timer.record())
     _write_replay_report(paths["replay_json"], outcome, config, force)
     return outcome
+
+
+def _replay_endpoints(log_path: Path, config: Config, times: Sequence[int], start: Pose | Endpoint | None,
+                      goal: Pose | Endpoint | None, goals: Sequence[tuple[int, Pose]]) -> list[tuple[int, Any, Any]]:
+    """(time, start, goal) of every map update that has a goal and a vehicle pose by then (the
+    fixed ``start`` / ``goal`` when given); the others are skipped."""
+    todo: list[tuple[int, Any, Any]] = []
+    with _module("pipeline.sources").LogReader(log_path) as log:
+        pose_at = _stage_pose_lookup(log, config) if start is None else None
+        for t_ns in times:
+            g = goal if goal is not None else next((p for t, p in reversed(goals) if t <= t_ns), None)
+            if g is None:  # no goal yet at this time
+                continue
+            try:
+                pose = start if pose_at is None else pose_at(t_ns)
+            except RunError:  # no pose yet at this time
+                continue
+            todo.append((t_ns, pose, g))
+    return todo
 
 
 def _write_replay_report(path: Path, outcome: ReplayOutcome, config: Config, force: bool) -> None:

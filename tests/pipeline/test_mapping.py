@@ -10,7 +10,15 @@ from scipy import ndimage
 
 from hexgrid import CellState
 from pipeline.errors import EmptyCloud, NoFreeCell, NoMapData, TopicNotFound, TransformNotFound
-from pipeline.mapping import CloudConfig, build_map_from_log, last_goal, load_map, obstacles_from_cloud, vehicle_pose
+from pipeline.mapping import (
+    CloudConfig,
+    build_map_from_log,
+    last_goal,
+    load_map,
+    map_snapshots,
+    obstacles_from_cloud,
+    vehicle_pose,
+)
 from pipeline.maps import read_cloud, read_map_yaml
 from pipeline.messages import decode_laserscan, stamp_ns
 from pipeline.sources import LogReader
@@ -102,6 +110,23 @@ def test_clouds_accumulate_only_up_to_the_requested_time(ros, tmp_path):
         build_map_from_log(path, config=cfg, at_time_ns=int(0.1 * S))  # before the first cloud
 
 
+def test_map_snapshots_equal_separate_builds_from_one_pass(ros, tmp_path):
+    path, _, _ = cloud_log(ros, tmp_path)
+    cfg = CloudConfig(voxel_m=0.05)
+    times = [int(0.3 * S), int(0.75 * S), int(1.2 * S), None]
+    snaps = list(map_snapshots(path, times, config=cfg))
+    assert len(snaps) == len(times)
+    for t, snap in zip(times, snaps):
+        alone = build_map_from_log(path, config=cfg, at_time_ns=t)
+        np.testing.assert_array_equal(snap.points, alone.points)
+        assert (snap.stamp_ns, snap.frame_id, snap.bounds, snap.stats) == (alone.stamp_ns, alone.frame_id, alone.bounds, alone.stats)
+    # an early time comes first and fails alone; times must ascend
+    with pytest.raises(EmptyCloud):
+        next(map_snapshots(path, [int(0.1 * S), int(1.2 * S)], config=cfg))
+    with pytest.raises(ValueError, match="ascending"):
+        next(map_snapshots(path, [int(1.2 * S), int(0.3 * S)], config=cfg))
+
+
 def test_odom_fallback_without_map_frame(ros, tmp_path):
     path, world, m_o = cloud_log(ros, tmp_path, map_frame=False)
     md = build_map_from_log(path)
@@ -161,6 +186,8 @@ def test_occupancy_grid_latest_and_at_time(ros, tmp_path):
     assert early.bounds == pytest.approx((2.0 - 1.0, 1.0, 2.0, 1.0 + 1.5))
     with pytest.raises(TopicNotFound):
         build_map_from_log(p, at_time_ns=0)
+    # one pass for several times: the grid valid at each
+    assert [m.stamp_ns for m in map_snapshots(p, [1 * S, 3 * S, 5 * S, 9 * S, None])] == [1 * S, 1 * S, 5 * S, 5 * S, 5 * S]
     q = ros.write_mcap(tmp_path / "full.mcap", [("/map", "nav_msgs/msg/OccupancyGrid", 1, ros.occupancy_grid(np.full((2, 2), 100), 1, 1.0))])
     with pytest.raises(NoFreeCell):
         build_map_from_log(q)

@@ -96,12 +96,21 @@ def stages(monkeypatch, tmp_path):
             raise errors.TransformNotFound("map", "base_link", time_ns, "no such frame")
         return ns.pose
 
+    def pose_lookup(reader, **kw):
+        return lambda time_ns: vehicle_pose(reader.path, time_ns, **kw)
+
+    def map_snapshots(path, times_ns, **kw):
+        log("map_snapshots")(path, list(times_ns), **kw)
+        for t in times_ns:
+            yield _map_data(t if t is not None else 5_000)
+
     def last_goal(path, topic=None):
         log("last_goal")(path, topic)
         return ns.goal
 
     mapping.build_map_from_log, mapping.load_map = build_map_from_log, load_map
     mapping.vehicle_pose, mapping.last_goal = vehicle_pose, last_goal
+    mapping.pose_lookup, mapping.map_snapshots = pose_lookup, map_snapshots
     monkeypatch.setitem(sys.modules, "pipeline.mapping", mapping)
 
     class LogReader:
@@ -412,9 +421,11 @@ def test_replay_plans_at_every_update(stages, log_file, tmp_path):
     times = [600, 900, 1100]
     assert [s.log_time_ns for s in outcome.steps] == times
     assert [s.status for s in outcome.steps] == [Status.OK, Status.NO_VALID_PATH, Status.OK]
-    assert seen == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    assert seen == [(1, 3), (2, 3), (3, 3)]  # the updates with a pose and a goal
     assert [c[1][1] for c in stages.rec.calls if c[0] == "vehicle_pose"] == times
-    assert [c[2]["at_time_ns"] for c in stages.rec.calls if c[0] == "build_map_from_log"] == times
+    # the log is read once for all the maps, not once per update
+    assert [c[1][1] for c in stages.rec.calls if c[0] == "map_snapshots"] == [times]
+    assert "build_map_from_log" not in stages.rec.names()
     assert [c[1][1] for c in stages.rec.calls if c[0] == "mcap.add_plan"] == times
     assert [c[1][1] for c in stages.rec.calls if c[0] == "rerun.add_plan"] == times  # on the timeline
     # one layout for the whole replay, so cells stay comparable
