@@ -6,7 +6,7 @@ through rosbags; :mod:`pipeline.maps` reads map_server maps exactly as map_serve
 grids and .pcd/.ply clouds; :mod:`pipeline.messages` decodes PointCloud2 / LaserScan /
 OccupancyGrid / poses to numpy; :class:`TransformBuffer` answers TF queries over a whole log;
 :func:`load_map`, :func:`build_map_from_log`, :func:`vehicle_pose` and :func:`last_goal` are the
-calls the CLI makes. Every failure is a :class:`PipelineError` with a one-line message.
+calls the CLI makes; :func:`map_snapshots` and :func:`pose_lookup` serve replay from one pass. Every failure is a :class:`PipelineError` with a one-line message.
 
 :func:`run` plans on a log or map file from Python (a notebook) and returns the same
 :class:`planner.PlanResult` the ``hexpath`` command writes; the configuration is
@@ -27,7 +27,16 @@ from .errors import (
     TransformNotFound,
     UnsupportedInput,
 )
-from .mapping import CloudConfig, MapData, build_map_from_log, last_goal, load_map, vehicle_pose
+from .mapping import (
+    CloudConfig,
+    MapData,
+    build_map_from_log,
+    last_goal,
+    load_map,
+    map_snapshots,
+    pose_lookup,
+    vehicle_pose,
+)
 from .maps import read_cloud, read_hexmap, read_map_yaml, write_hexmap
 from .messages import StampedPose2D
 from .sources import LogMessage, LogReader, TopicInfo, read_messages
@@ -57,6 +66,8 @@ __all__ = [
     "build_map_from_log",
     "last_goal",
     "load_map",
+    "map_snapshots",
+    "pose_lookup",
     "read_cloud",
     "read_hexmap",
     "read_map_yaml",
