@@ -10,11 +10,19 @@ summed-area-table lookup per band. rho = 0 gives the positive-area overlap rule.
 from __future__ import annotations
 
 import math
+import os
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from .grid import CellState
+
+# numba tries its TBB threading layer first and, when the installed TBB is older than it needs,
+# warns on stderr in every fresh process; OpenMP or numba's own workqueue run these kernels just
+# as well. An explicit user choice (environment) is left alone.
+if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 #: Pixels; a contact within rounding error of a touch is a touch (so grid-aligned hexagons whose
 #: edges lie on raster lines do not pick up the neighbouring squares by rounding noise).

@@ -86,9 +86,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name:<16} {label:<5} {cells} {wall_text} {timing['total'] / baseline:7.1f}")
         print(f"{name:<16} {'read':<5} baseline: rosbags read + deserialise of every message {baseline:.3f} s")
     print()
-    print(f"{'log':<16} {'replans':>7} {'time s':>8} {'plans/s':>8}")
-    for name, *_, n, replay_s in rows:
-        print(f"{name:<16} {n:7d} {replay_s:8.2f} {n / replay_s:8.2f}")
+    # x plan: seconds per replan over one warm `plan` of the same log (which reads the log once)
+    print(f"{'log':<16} {'replans':>7} {'time s':>8} {'plans/s':>8} {'x plan':>7}")
+    for name, _, _, warm, _, n, replay_s in rows:
+        print(f"{name:<16} {n:7d} {replay_s:8.2f} {n / replay_s:8.2f} {replay_s / n / warm['total']:7.2f}")
     return 0
 
 
