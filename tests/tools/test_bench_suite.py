@@ -249,19 +249,6 @@ def corridor_problem():
     return Problem(next(s for s in scenarios if s.name == "corridor"))
 
 
-def _measure(problem, run):
-    sc = problem.scenario
-    return M.path_metrics(
-        run.points,
-        raster=sc.raster,
-        allowed=problem.allowed,
-        clearance=problem.clearance,
-        r_min_m=sc.r_min_m,
-        footprint_m=sc.footprint_m,
-        start=sc.start,
-        goal=sc.goal,
-    )
-
 
 def test_hexpath_plan_path_passes_the_independent_checks(corridor_problem):
     from tools.bench.peers import HexpathPlanPeer
@@ -271,7 +258,7 @@ def test_hexpath_plan_path_passes_the_independent_checks(corridor_problem):
     run = peer.run(corridor_problem, 0)
     assert run.found, run.extra.get("message")
     assert run.extra["certificate"]["ok"]
-    m = _measure(corridor_problem, run)
+    m = corridor_problem.metrics(run)
     assert m.kappa_ok and m.collision_free and m.clearance_ok and m.cusps == 0
     assert m.start_error_m < 1e-6
 
@@ -283,7 +270,7 @@ def test_ompl_dubins_path_is_curvature_bounded_and_collision_free(corridor_probl
     run = OmplPeer("BITstar", 0.8).run(corridor_problem, 0)
     if not run.found:
         pytest.skip("BIT* found no path in 0.8 s on this (loaded) machine")
-    m = _measure(corridor_problem, run)
+    m = corridor_problem.metrics(run)
     assert m.collision_free and m.kappa_ok and m.cusps == 0
     assert m.start_error_m < 1e-9 and m.goal_error_m < 1e-6
 
@@ -296,6 +283,6 @@ def test_pyastar2d_raw_path_breaks_the_curvature_limit(corridor_problem):
     peer.prepare(corridor_problem)
     run = peer.run(corridor_problem, 0)
     assert run.found
-    m = _measure(corridor_problem, run)
+    m = corridor_problem.metrics(run)
     assert not m.kappa_ok  # 45/90 degree pixel corners
     assert m.max_abs_kappa > 10.0

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import path_metrics
 from .peers import Problem, Run, default_peers
 from .report import (
     Row,
@@ -106,16 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                     run = Run(peer.name, sc.name, seed, f"error: {exc}", 0.0)
                 m = None
                 if run.found:
-                    m = path_metrics(
-                        run.points,
-                        raster=sc.raster,
-                        allowed=problem.allowed,
-                        clearance=problem.clearance,
-                        r_min_m=sc.r_min_m,
-                        footprint_m=sc.footprint_m,
-                        start=sc.start,
-                        goal=sc.goal,
-                    )
+                    m = problem.metrics(run)
                     if m.collision_free and (sc.name, peer.name) not in best_paths:
                         best_paths[(sc.name, peer.name)] = run.points
                 runs.append(run)

@@ -23,7 +23,7 @@ from hexgrid import CellState, Layout, Obstacles, OccupancyRaster, inflate
 from planner import Pose, search
 from planner.planning import plan
 
-from .metrics import ClearanceField, arc_points
+from .metrics import ClearanceField, PathMetrics, arc_points, path_metrics
 from .scenarios import Scenario, open_field
 
 #: hexpath c3 model: r_min / r_c <= 3.329 (design.md section 4); the grid uses the largest cells.
@@ -48,6 +48,14 @@ class Problem:
     def pixel(self, pose: tuple[float, float, float]) -> tuple[int, int]:
         r, c, _ = self.scenario.raster.pixel_of(np.array([pose[:2]]))
         return int(r[0]), int(c[0])
+
+    def metrics(self, run: "Run") -> PathMetrics:
+        """The one measurement every peer's path gets (tools.bench.metrics.path_metrics)."""
+        sc = self.scenario
+        return path_metrics(
+            run.points, raster=sc.raster, allowed=self.allowed, clearance=self.clearance,
+            r_min_m=sc.r_min_m, footprint_m=sc.footprint_m, start=sc.start, goal=sc.goal,
+        )  # fmt: skip
 
 
 @dataclass
