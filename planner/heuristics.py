@@ -24,7 +24,7 @@ def euclidean(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarray:
     it is computed in axial units.
     """
     out = np.empty((grid.height + 2) * grid.padded_width, dtype=np.float64)
-    fill_heuristic("euclidean", out, np.empty(0, np.int64), None, grid, goal, w_n)
+    fill_heuristic("euclidean", out, np.empty(0, np.int64), np.empty(0, np.bool_), None, grid, goal, w_n)
     return out
 
 
@@ -34,7 +34,7 @@ def obstacle_aware(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarr
     search prune those cells. Returns float64 (P,) over the padded flat view."""
     n = (grid.height + 2) * grid.padded_width
     out = np.empty(n, dtype=np.float64)
-    fill_heuristic("obstacle_aware", out, np.empty(n, np.int64), None, grid, goal, w_n)
+    fill_heuristic("obstacle_aware", out, np.empty(n, np.int64), np.empty(n, np.bool_), None, grid, goal, w_n)
     return out
 
 
@@ -42,13 +42,15 @@ def fill_heuristic(
     name: str,
     out: np.ndarray,
     queue: np.ndarray,
+    todo: np.ndarray,
     free: np.ndarray | None,
     grid: HexGrid,
     goal: tuple[int, int],
     w_n: float,
 ) -> None:
     """Write the named heuristic into ``out`` (P,) float64, reusing caller buffers: ``queue`` (P,)
-    int64 scratch (obstacle_aware only), ``free`` the padded free mask (computed when None).
+    int64 and ``todo`` (P,) bool scratch (obstacle_aware only), ``free`` the padded free mask
+    (computed when None).
     Raises ValueError for an unknown name."""
     gq, gr = int(goal[0]), int(goal[1])
     if free is None:
@@ -57,8 +59,6 @@ def fill_heuristic(
         fill_euclidean(out, free, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
     elif name == "obstacle_aware":
         goal_flat = int(grid.flat_index(np.array([goal]))[0])
-        fill_obstacle_aware(
-            out, queue, free, grid.neighbour_offsets(), goal_flat, grid.width, grid.q0, grid.r0, gq, gr, float(w_n)
-        )
+        fill_obstacle_aware(out, queue, todo, free, grid.neighbour_offsets(), goal_flat, float(w_n))
     else:
         raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")

@@ -32,7 +32,10 @@ from .search_kernel import (
     FLAG_DEAD,
     FLAG_FORBIDDEN,
     FLAG_OPEN,
+    HEAP_DTYPE,
+    MAX_POOL,
     N_COUNTERS,
+    POOL_DTYPE,
     STATUS_BUDGET,
     STATUS_EXHAUSTED,
     STATUS_FOUND,
@@ -40,6 +43,7 @@ from .search_kernel import (
     astar_kernel,
     fill_free,
     release,
+    successor_tables,
     trace_path,
 )
 
@@ -180,12 +184,14 @@ def _failure(status: Status, message: str, heuristic: str, model: str, t0: float
     )
 
 
-def grid_path_of(cells: np.ndarray) -> GridPath:
-    """The GridPath of a cell sequence (N+1, 2): directions, turns (-2..3) and per 5-cell window
-    the paper's primitive ID (0 for a window that is not an admissible c3 primitive)."""
+def grid_path_of(cells: np.ndarray, directions: np.ndarray | None = None) -> GridPath:
+    """The GridPath of a cell sequence (N+1, 2): directions (derived unless given, (N,) int64),
+    turns (-2..3) and per 5-cell window the paper's primitive ID (0 for a window that is not an
+    admissible c3 primitive)."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    steps = np.diff(cells, axis=0)
-    directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
+    if directions is None:
+        steps = np.diff(cells, axis=0)
+        directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
     turns = (np.diff(directions) % 6).astype(np.int64)
     turns[turns > 3] -= 6
     n_windows = max(len(turns) - 2, 0)
@@ -214,18 +220,16 @@ class _Workspace:
         self.free_all = np.empty(0, dtype=np.bool_)
         self.h_all = np.empty(0, dtype=np.float64)
         self.queue_all = np.empty(0, dtype=np.int64)
+        self.todo_all = np.empty(0, dtype=np.bool_)
         self._new_pool(_INITIAL_BLOCKS * 67)
-        self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
-        self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
+        self.heap = np.empty(_INITIAL_HEAP, dtype=HEAP_DTYPE)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
     def _new_pool(self, entries: int) -> None:
-        self.g_all = np.empty(entries, dtype=np.float64)
-        self.parent_all = np.empty(entries, dtype=np.int64)
-        self.flags_all = np.zeros(entries, dtype=np.uint8)
+        self.pool_all = np.zeros(entries, dtype=POOL_DTYPE)
         self.block_cell_all = np.empty(entries, dtype=np.int64)  # enough blocks even for A = 1
 
     def begin(self, n_cells: int, n_states: int) -> None:
@@ -236,6 +240,7 @@ class _Workspace:
             self.free_all = np.empty(n_cells, dtype=np.bool_)
             self.h_all = np.empty(n_cells, dtype=np.float64)
             self.queue_all = np.empty(n_cells, dtype=np.int64)
+            self.todo_all = np.empty(n_cells, dtype=np.bool_)
         self.n_cells = n_cells
         self.n_states = n_states
         self.counters[:] = 0
@@ -248,19 +253,19 @@ class _Workspace:
         self.free = self.free_all[:n]
         self.h = self.h_all[:n]
         self.queue = self.queue_all[:n]
-        blocks = len(self.g_all) // self.n_states
+        self.todo = self.todo_all[:n]
+        blocks = len(self.pool_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
-        self.g = self.g_all[: blocks * self.n_states]
-        self.parent = self.parent_all[: blocks * self.n_states]
-        self.flags = self.flags_all[: blocks * self.n_states]
+        self.pool = self.pool_all[: blocks * self.n_states]
+        self.flags = self.pool["flags"]
+        self.parent = self.pool["parent"]
 
     def end(self) -> None:
         """Restore the invariant (and drop an oversized pool)."""
-        release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
-        if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
+        release(self.cell_block, self.block_cell, self.pool, int(self.counters[C_BLOCKS]), self.n_states)
+        if self.pool_all.nbytes > self._KEEP_BYTES:
             self._new_pool(_INITIAL_BLOCKS * 67)
-            self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
-            self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
+            self.heap = self.heap[:_INITIAL_HEAP].copy()
             self.stack = self.stack[:_INITIAL_HEAP].copy()
 
     def state(self, flat: int, a: int) -> int:
@@ -276,23 +281,21 @@ class _Workspace:
 
     def push_start(self, node: int, h: float) -> None:
         """Seed the empty heap with the start state (g = 0, so f = h)."""
-        self.heap_keys[0] = (h, h)
-        self.heap_nodes[0] = node
+        self.heap[0] = (h, h, node)
         self.counters[C_HEAP] = 1
         self.f_current[0] = -np.inf
 
     def grow(self) -> None:
         """Double the heap and/or the pool when the next expansion might not fit."""
-        if int(self.counters[C_HEAP]) + 6 > len(self.heap_nodes):
-            self.heap_keys = np.concatenate([self.heap_keys, np.empty_like(self.heap_keys)])
-            self.heap_nodes = np.concatenate([self.heap_nodes, np.empty_like(self.heap_nodes)])
+        if int(self.counters[C_HEAP]) + 6 > len(self.heap):
+            self.heap = np.concatenate([self.heap, np.empty_like(self.heap)])
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
-            n = len(self.g_all)
-            self.g_all = np.concatenate([self.g_all, np.empty(n, dtype=np.float64)])
-            self.parent_all = np.concatenate([self.parent_all, np.empty(n, dtype=np.int64)])
-            self.flags_all = np.concatenate([self.flags_all, np.zeros(n, dtype=np.uint8)])
+            n = len(self.pool_all)
+            if 2 * n > MAX_POOL:  # parent pointers are int32
+                raise MemoryError(f"the search needs more than {MAX_POOL} lifted states")
+            self.pool_all = np.concatenate([self.pool_all, np.zeros(n, dtype=POOL_DTYPE)])
             self.block_cell_all = np.concatenate([self.block_cell_all, np.empty(n, dtype=np.int64)])
             self._views()
 
@@ -412,10 +415,10 @@ def _run(
     n_states = mm.n_states
     free, h = ws.free, ws.h
     fill_free(grid.states, free)
-    fill_heuristic(heuristic, h, ws.queue, free, grid, goal_c, w_n)
+    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n)
     start_flat = int(grid.flat_index(np.array([start_c]))[0])
     goal_flat = int(grid.flat_index(np.array([goal_c]))[0])
-    step_cost = w_n + w_kappa * mm.step_kappa
+    succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -429,17 +432,15 @@ def _run(
     if not np.isfinite(h[start_flat]):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
-    ws.g[start_node] = 0.0
-    ws.parent[start_node] = -1
-    ws.flags[start_node] = FLAG_OPEN
+    ws.pool[start_node] = (0.0, -1, FLAG_OPEN)
     ws.push_start(start_node, float(h[start_flat]))
     offsets = grid.neighbour_offsets()
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            offsets, mm.next_state, step_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
+            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
+            ws.cell_block, ws.block_cell, ws.pool, ws.heap, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
@@ -458,11 +459,11 @@ def _run(
         )
     assert status == STATUS_FOUND
 
-    nodes = trace_path(ws.parent, int(ws.counters[C_GOAL]))
-    cells = grid.cell_of_flat(ws.block_cell[nodes // n_states])
-    path = grid_path_of(cells)
-    # cost split recomputed along the path from the model tables
-    _, kappa_sum = mm.run(path.directions, start_state)
+    # the cost split is recomputed along the path from the model tables
+    flat, directions, kappa_sum = trace_path(
+        ws.pool, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
+    )
+    path = grid_path_of(grid.cell_of_flat(flat), directions)
     cost_cells = w_n * len(path.directions)
     cost_curv = w_kappa * kappa_sum
     return SearchResult(

@@ -5,9 +5,9 @@ state of the motion model (A states). Per-state data lives in a *pool* of blocks
 one block per cell the search has touched: ``cell_block[flat_cell]`` is the block (-1 = none yet),
 ``block_cell[block]`` its cell, and the pool index of a state is ``block * A + a``. Blocks are
 handed out in the order cells are reached, so memory is proportional to the explored region (not
-to cells x A) and stays dense, which avoids page-fault storms on large maps. Per pool entry the
-caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
-FLAG_* below, zero-initialised).
+to cells x A) and stays dense, which avoids page-fault storms on large maps. The pool is one
+POOL_DTYPE record per state (``g`` float64, ``parent`` int32 pool index or -1, ``flags`` uint8
+FLAG_* below, zero-initialised), allocated by the caller.
 
 The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
 h) first and everything is deterministic. The kernel is resumable: it returns after
@@ -35,76 +35,107 @@ STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
 N_COUNTERS = 5
 
+#: One pool entry per lifted state: its g, the pool index of its parent (-1 = none) and its
+#: FLAG_*, interleaved so that a successor costs one cache line, not three.
+POOL_DTYPE = np.dtype([("g", np.float64), ("parent", np.int32), ("flags", np.uint8)], align=True)
+#: Pool indices are int32 (parent): the pool never holds more entries than this.
+MAX_POOL = (1 << 31) - 1
+
+
+#: One open-list entry: key (f, h) and the pool index, interleaved like the pool.
+HEAP_DTYPE = np.dtype([("f", np.float64), ("h", np.float64), ("node", np.int64)], align=True)
+
 
 @njit(cache=True, inline="always")
 def _before(f1, h1, f2, h2):
     return f1 < f2 or (f1 == f2 and h1 < h2)
 
 
-@njit(cache=True)
-def heap_push(hk, hn, size, f, h, node):
-    """Insert key (f, h) -> node into the heap of ``size`` entries; returns the new size.
-    ``hk`` (C, 2) float64 keys (interleaved, one cache line per comparison), ``hn`` (C,) nodes."""
+@njit(cache=True, inline="always")
+def heap_push(heap, size, f, h, node):
+    """Insert key (f, h) -> node into the binary heap ``heap`` (C,) HEAP_DTYPE of ``size``
+    entries; returns the new size."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if not _before(f, h, hk[p, 0], hk[p, 1]):
+        e = heap[p]
+        if not _before(f, h, e.f, e.h):
             break
-        hk[i, 0] = hk[p, 0]
-        hk[i, 1] = hk[p, 1]
-        hn[i] = hn[p]
+        heap[i] = e
         i = p
-    hk[i, 0] = f
-    hk[i, 1] = h
-    hn[i] = node
+    slot = heap[i]
+    slot.f = f
+    slot.h = h
+    slot.node = node
     return size + 1
 
 
-@njit(cache=True)
-def heap_pop(hk, hn, size):
+@njit(cache=True, inline="always")
+def heap_pop(heap, size):
     """Remove the minimum; returns (node, new size). ``size`` must be > 0."""
-    node = hn[0]
+    node = heap[0].node
     size -= 1
     if size > 0:
-        f = hk[size, 0]
-        h = hk[size, 1]
-        n = hn[size]
+        last = heap[size]
+        f = last.f
+        h = last.h
+        n = last.node
         i = 0
         while True:
             child = 2 * i + 1
             if child >= size:
                 break
             right = child + 1
-            if right < size and _before(hk[right, 0], hk[right, 1], hk[child, 0], hk[child, 1]):
+            if right < size and _before(heap[right].f, heap[right].h, heap[child].f, heap[child].h):
                 child = right
-            if not _before(hk[child, 0], hk[child, 1], f, h):
+            e = heap[child]
+            if not _before(e.f, e.h, f, h):
                 break
-            hk[i, 0] = hk[child, 0]
-            hk[i, 1] = hk[child, 1]
-            hn[i] = hn[child]
+            heap[i] = e
             i = child
-        hk[i, 0] = f
-        hk[i, 1] = h
-        hn[i] = n
+        slot = heap[i]
+        slot.f = f
+        slot.h = h
+        slot.node = n
     return node, size
+
+
+def successor_tables(next_state: np.ndarray, step_cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The admissible steps of every automaton state, compacted in increasing direction order.
+
+    next_state (A, 6) int32 (-1 = inadmissible) and step_cost (A, 6) float64 -> ``count`` (A,)
+    int32 and, per state, its first ``count[a]`` entries of ``direction``, ``state`` (A, 6) int32
+    and ``cost`` (A, 6) float64. The kernel then loops over admissible steps only, in the same
+    order as over all six directions.
+    """
+    n = next_state.shape[0]
+    count = np.zeros(n, dtype=np.int32)
+    direction = np.zeros((n, 6), dtype=np.int32)
+    state = np.zeros((n, 6), dtype=np.int32)
+    cost = np.zeros((n, 6), dtype=np.float64)
+    for a in range(n):
+        for d in np.flatnonzero(next_state[a] >= 0):
+            k = count[a]
+            direction[a, k], state[a, k], cost[a, k] = d, next_state[a, d], step_cost[a, d]
+            count[a] += 1
+    return count, direction, state, cost
 
 
 @njit(cache=True)
 def astar_kernel(
     offsets,
-    next_state,
-    step_cost,
+    succ_count,
+    succ_direction,
+    succ_state,
+    succ_cost,
     last_direction,
     h,
     goal_flat,
     goal_direction,
     cell_block,
     block_cell,
-    g,
-    parent,
-    flags,
-    hk,
-    hn,
+    pool,
+    heap,
     stack,
     f_current,
     counters,
@@ -112,23 +143,23 @@ def astar_kernel(
 ):
     """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
-    offsets (6,) int64 flat neighbour offsets; next_state (A, 6) int32; step_cost (A, 6) float64
-    = w_n + w_kappa * step_kappa; last_direction (A,) int32; h (P,) float64 heuristic per padded
-    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
-    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
-    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
-    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
-    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
-    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
-    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
+    offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
+    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
+    int32; h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
+    reach the goal (so one array answers both); goal_direction -1 for any. cell_block (P,) int32;
+    block_cell (B,) int64; pool (B * A,) POOL_DTYPE; heap (C,) HEAP_DTYPE keyed (f, h): ties in
+    f pop the deeper state first, full ties in the heap's own (deterministic) order; stack (S,)
+    int64 the LIFO of states whose f equals ``f_current[0]``, the f of the last state taken from
+    the heap; counters (N_COUNTERS,) int64 carried between calls. Returns a STATUS_* code; on
+    FOUND the goal pool index is counters[C_GOAL].
 
     States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
     are expanded next: with a consistent heuristic their g is already final and no open state has
     a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
     on straight runs, where f stays constant.
     """
-    n_states = next_state.shape[0]
-    heap_cap = hk.shape[0]
+    n_states = last_direction.shape[0]
+    heap_cap = heap.shape[0]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
     n_stack = counters[C_STACK]
@@ -149,11 +180,12 @@ def astar_kernel(
             n_stack -= 1
             node = stack[n_stack]
         else:
-            f_cur = hk[0, 0]
-            node, size = heap_pop(hk, hn, size)
-        if flags[node] != FLAG_OPEN:
+            f_cur = heap[0].f
+            node, size = heap_pop(heap, size)
+        entry = pool[node]
+        if entry.flags != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
-        flags[node] = FLAG_CLOSED
+        entry.flags = FLAG_CLOSED
         expansions += 1
         block = node // n_states
         a = node - block * n_states
@@ -162,46 +194,47 @@ def astar_kernel(
             counters[C_GOAL] = node
             status = STATUS_FOUND
             break
-        g_node = g[node]
+        g_node = entry.g
         has_successor = False
-        for d in range(6):
-            a2 = next_state[a, d]
-            if a2 < 0:
-                continue
-            c2 = cell + offsets[d]
+        for k in range(succ_count[a]):
+            c2 = cell + offsets[succ_direction[a, k]]
             hv = h[c2]
             if hv == np.inf:
                 continue  # blocked, or no way on to the goal from there
+            a2 = succ_state[a, k]
             b2 = cell_block[c2]
-            n2 = b2 * n_states + a2
-            fl = FLAG_UNSEEN
             if b2 >= 0:
-                fl = flags[n2]
+                n2 = b2 * n_states + a2
+                succ = pool[n2]
+                fl = succ.flags
                 if fl == FLAG_FORBIDDEN:
                     continue
-            has_successor = True
-            if fl >= FLAG_CLOSED:
-                continue
-            g2 = g_node + step_cost[a, d]
-            if fl == FLAG_OPEN and g2 >= g[n2]:
-                continue
-            if b2 < 0:  # first visit of this cell: hand out the next block
+                has_successor = True
+                if fl >= FLAG_CLOSED:
+                    continue
+                g2 = g_node + succ_cost[a, k]
+                if fl == FLAG_OPEN and g2 >= succ.g:
+                    continue
+            else:  # first visit of this cell: hand out the next block
+                has_successor = True
+                g2 = g_node + succ_cost[a, k]
                 b2 = n_blocks
                 cell_block[c2] = b2
                 block_cell[b2] = c2
                 n_blocks += 1
                 n2 = b2 * n_states + a2
-            g[n2] = g2
-            parent[n2] = node
-            flags[n2] = FLAG_OPEN
+                succ = pool[n2]
+            succ.g = g2
+            succ.parent = node
+            succ.flags = FLAG_OPEN
             f2 = g2 + hv
             if f2 <= f_cur:
                 stack[n_stack] = n2
                 n_stack += 1
             else:
-                size = heap_push(hk, hn, size, f2, hv, n2)
+                size = heap_push(heap, size, f2, hv, n2)
         if not has_successor:
-            flags[node] = FLAG_DEAD
+            entry.flags = FLAG_DEAD
     counters[C_HEAP] = size
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
@@ -211,23 +244,34 @@ def astar_kernel(
 
 
 @njit(cache=True)
-def _bfs_into(out, queue, free, offsets, source):
-    """Unit-step hex BFS from ``source`` through free cells into ``out`` (float, inf where
-    unreachable; the source counts as reached even when not free). ``queue`` is scratch of at
-    least len(out) int64; on return ``queue[:n]`` holds the ``n`` reached cells, which is returned."""
+def _bfs_into(out, queue, todo, free, offsets, source, step):
+    """Unit-step hex BFS from ``source`` through free cells: ``out`` (float) = ``step`` x the
+    number of steps, inf where unreachable (the source counts as reached even when not free).
+    ``queue`` (int64) and ``todo`` (bool) are scratch of at least len(out); on return
+    ``queue[:n]`` holds the ``n`` reached cells in BFS order, which is returned."""
     out[:] = np.inf
+    todo[:] = free  # free and not reached yet: one byte per neighbour test
     out[source] = 0.0
+    todo[source] = False
     queue[0] = source
     head = 0
     tail = 1
+    layer_end = 1
+    steps = 1.0
+    value = step
+    o0, o1, o2, o3, o4, o5 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5]
     while head < tail:
+        if head == layer_end:  # the next BFS layer starts: its neighbours are one step further
+            layer_end = tail
+            steps += 1.0
+            value = step * steps
         c = queue[head]
         head += 1
-        dc = out[c] + 1.0
-        for d in range(6):
-            c2 = c + offsets[d]
-            if free[c2] and out[c2] == np.inf:
-                out[c2] = dc
+        for o in (o0, o1, o2, o3, o4, o5):
+            c2 = c + o
+            if todo[c2]:
+                todo[c2] = False
+                out[c2] = value
                 queue[tail] = c2
                 tail += 1
     return tail
@@ -239,7 +283,7 @@ def bfs_steps(free, offsets, source):
     -1 where unreachable). The source itself counts as reachable even when not free."""
     n = free.shape[0]
     out = np.empty(n, dtype=np.float64)
-    _bfs_into(out, np.empty(n, dtype=np.int64), free, offsets, source)
+    _bfs_into(out, np.empty(n, dtype=np.int64), np.empty(n, dtype=np.bool_), free, offsets, source, 1.0)
     dist = np.full(n, -1, dtype=np.int32)
     for c in range(n):
         if out[c] != np.inf:
@@ -279,35 +323,52 @@ def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
 
 
 @njit(cache=True)
-def fill_obstacle_aware(out, queue, free, offsets, goal_flat, width, q0, r0, goal_q, goal_r, w_n):
-    """``w_n`` x max(unit-step hex BFS distance from the goal through free cells, euclidean) into
-    out; inf where the goal is unreachable. ``queue`` is scratch of at least len(out) int64."""
-    pw = width + 2
-    tail = _bfs_into(out, queue, free, offsets, goal_flat)
-    for k in range(tail):
-        c = queue[k]
-        out[c] = w_n * max(out[c], _euclid(c, pw, q0, r0, goal_q, goal_r))
+def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
+    """``w_n`` x unit-step hex BFS distance from the goal through free cells into out; inf where
+    the goal is unreachable. ``queue`` (int64) and ``todo`` (bool) are scratch of len(out).
+
+    This equals ``w_n`` x max(BFS distance, euclidean distance) (design.md section 4) value for
+    value: a path of k unit steps spans at most k, and the float euclidean distance of an offset
+    k steps along an axis rounds to exactly k (tests/planner/test_search.py checks both), so the
+    maximum is always the BFS term.
+    """
+    _bfs_into(out, queue, todo, free, offsets, goal_flat, w_n)
 
 
 @njit(cache=True)
-def release(cell_block, block_cell, flags, n_blocks, n_states):
+def release(cell_block, block_cell, pool, n_blocks, n_states):
     """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
     for b in range(n_blocks):
         cell_block[block_cell[b]] = -1
-    flags[: n_blocks * n_states] = 0
+    for n in range(n_blocks * n_states):
+        pool[n].flags = 0
 
 
 @njit(cache=True)
-def trace_path(parent, goal_node):
-    """Pool indices from the start to ``goal_node`` following parent pointers (int64 array)."""
+def trace_path(pool, goal_node, block_cell, n_states, offsets, step_kappa):
+    """The path to ``goal_node`` following parent pointers: (flat cells (N+1,) int64 from the
+    start, step directions (N,) int64, sum of step_kappa along it, added from the start like
+    MotionModel.run)."""
     length = 1
     s = goal_node
-    while parent[s] >= 0:
-        s = parent[s]
+    while pool[s].parent >= 0:
+        s = pool[s].parent
         length += 1
-    out = np.empty(length, dtype=np.int64)
+    nodes = np.empty(length, dtype=np.int64)
     s = goal_node
     for i in range(length - 1, -1, -1):
-        out[i] = s
-        s = parent[s]
-    return out
+        nodes[i] = s
+        s = pool[s].parent
+    flat = np.empty(length, dtype=np.int64)
+    for i in range(length):
+        flat[i] = block_cell[nodes[i] // n_states]
+    directions = np.empty(length - 1, dtype=np.int64)
+    kappa = 0.0
+    for i in range(length - 1):
+        step = flat[i + 1] - flat[i]
+        d = 0
+        while offsets[d] != step:
+            d += 1
+        directions[i] = d
+        kappa += step_kappa[nodes[i] % n_states, d]
+    return flat, directions, kappa
