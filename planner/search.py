@@ -32,10 +32,7 @@ from .search_kernel import (
     FLAG_DEAD,
     FLAG_FORBIDDEN,
     FLAG_OPEN,
-    HEAP_DTYPE,
-    MAX_POOL,
     N_COUNTERS,
-    POOL_DTYPE,
     STATUS_BUDGET,
     STATUS_EXHAUSTED,
     STATUS_FOUND,
@@ -117,8 +114,15 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
     )
 
 
+def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
+    """Padded flat index of a stored cell (HexGrid.flat_index for one cell, without arrays)."""
+    return (cell[1] - grid.r0 + 1) * grid.padded_width + (cell[0] - grid.q0 + 1)
+
+
 def _check_endpoint(grid: HexGrid, cell: tuple[int, int], outside: Status, occupied: Status, what: str) -> None:
-    state = int(grid.state(np.array([cell]))[0])
+    row, col = cell[1] - grid.r0, cell[0] - grid.q0
+    inside = 0 <= row < grid.height and 0 <= col < grid.width
+    state = int(grid.states[row, col]) if inside else CellState.OUTSIDE
     if state == CellState.OUTSIDE:
         raise _Invalid(outside, f"{what} cell {cell} is outside the map")
     if state != CellState.FREE:
@@ -222,14 +226,17 @@ class _Workspace:
         self.queue_all = np.empty(0, dtype=np.int64)
         self.todo_all = np.empty(0, dtype=np.bool_)
         self._new_pool(_INITIAL_BLOCKS * 67)
-        self.heap = np.empty(_INITIAL_HEAP, dtype=HEAP_DTYPE)
+        self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
+        self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
     def _new_pool(self, entries: int) -> None:
-        self.pool_all = np.zeros(entries, dtype=POOL_DTYPE)
+        self.g_all = np.empty(entries, dtype=np.float64)
+        self.parent_all = np.empty(entries, dtype=np.int64)
+        self.flags_all = np.zeros(entries, dtype=np.uint8)
         self.block_cell_all = np.empty(entries, dtype=np.int64)  # enough blocks even for A = 1
 
     def begin(self, n_cells: int, n_states: int) -> None:
@@ -254,18 +261,19 @@ class _Workspace:
         self.h = self.h_all[:n]
         self.queue = self.queue_all[:n]
         self.todo = self.todo_all[:n]
-        blocks = len(self.pool_all) // self.n_states
+        blocks = len(self.g_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
-        self.pool = self.pool_all[: blocks * self.n_states]
-        self.flags = self.pool["flags"]
-        self.parent = self.pool["parent"]
+        self.g = self.g_all[: blocks * self.n_states]
+        self.parent = self.parent_all[: blocks * self.n_states]
+        self.flags = self.flags_all[: blocks * self.n_states]
 
     def end(self) -> None:
         """Restore the invariant (and drop an oversized pool)."""
-        release(self.cell_block, self.block_cell, self.pool, int(self.counters[C_BLOCKS]), self.n_states)
-        if self.pool_all.nbytes > self._KEEP_BYTES:
+        release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
+        if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
             self._new_pool(_INITIAL_BLOCKS * 67)
-            self.heap = self.heap[:_INITIAL_HEAP].copy()
+            self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
+            self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
             self.stack = self.stack[:_INITIAL_HEAP].copy()
 
     def state(self, flat: int, a: int) -> int:
@@ -281,21 +289,23 @@ class _Workspace:
 
     def push_start(self, node: int, h: float) -> None:
         """Seed the empty heap with the start state (g = 0, so f = h)."""
-        self.heap[0] = (h, h, node)
+        self.heap_keys[0] = (h, h)
+        self.heap_nodes[0] = node
         self.counters[C_HEAP] = 1
         self.f_current[0] = -np.inf
 
     def grow(self) -> None:
         """Double the heap and/or the pool when the next expansion might not fit."""
-        if int(self.counters[C_HEAP]) + 6 > len(self.heap):
-            self.heap = np.concatenate([self.heap, np.empty_like(self.heap)])
+        if int(self.counters[C_HEAP]) + 6 > len(self.heap_nodes):
+            self.heap_keys = np.concatenate([self.heap_keys, np.empty_like(self.heap_keys)])
+            self.heap_nodes = np.concatenate([self.heap_nodes, np.empty_like(self.heap_nodes)])
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
-            n = len(self.pool_all)
-            if 2 * n > MAX_POOL:  # parent pointers are int32
-                raise MemoryError(f"the search needs more than {MAX_POOL} lifted states")
-            self.pool_all = np.concatenate([self.pool_all, np.zeros(n, dtype=POOL_DTYPE)])
+            n = len(self.g_all)
+            self.g_all = np.concatenate([self.g_all, np.empty(n, dtype=np.float64)])
+            self.parent_all = np.concatenate([self.parent_all, np.empty(n, dtype=np.int64)])
+            self.flags_all = np.concatenate([self.flags_all, np.zeros(n, dtype=np.uint8)])
             self.block_cell_all = np.concatenate([self.block_cell_all, np.empty(n, dtype=np.int64)])
             self._views()
 
@@ -416,8 +426,8 @@ def _run(
     free, h = ws.free, ws.h
     fill_free(grid.states, free)
     fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n)
-    start_flat = int(grid.flat_index(np.array([start_c]))[0])
-    goal_flat = int(grid.flat_index(np.array([goal_c]))[0])
+    start_flat = _flat(grid, start_c)
+    goal_flat = _flat(grid, goal_c)
     succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
@@ -432,7 +442,9 @@ def _run(
     if not np.isfinite(h[start_flat]):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
-    ws.pool[start_node] = (0.0, -1, FLAG_OPEN)
+    ws.g[start_node] = 0.0
+    ws.parent[start_node] = -1
+    ws.flags[start_node] = FLAG_OPEN
     ws.push_start(start_node, float(h[start_flat]))
     offsets = grid.neighbour_offsets()
     deadline = t0 + timeout_s
@@ -440,7 +452,7 @@ def _run(
     while True:
         status = astar_kernel(
             offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.pool, ws.heap, ws.stack,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
@@ -461,7 +473,7 @@ def _run(
 
     # the cost split is recomputed along the path from the model tables
     flat, directions, kappa_sum = trace_path(
-        ws.pool, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
+        ws.parent, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
     )
     path = grid_path_of(grid.cell_of_flat(flat), directions)
     cost_cells = w_n * len(path.directions)

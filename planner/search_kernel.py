@@ -5,9 +5,9 @@ state of the motion model (A states). Per-state data lives in a *pool* of blocks
 one block per cell the search has touched: ``cell_block[flat_cell]`` is the block (-1 = none yet),
 ``block_cell[block]`` its cell, and the pool index of a state is ``block * A + a``. Blocks are
 handed out in the order cells are reached, so memory is proportional to the explored region (not
-to cells x A) and stays dense, which avoids page-fault storms on large maps. The pool is one
-POOL_DTYPE record per state (``g`` float64, ``parent`` int32 pool index or -1, ``flags`` uint8
-FLAG_* below, zero-initialised), allocated by the caller.
+to cells x A) and stays dense, which avoids page-fault storms on large maps. Per pool entry the
+caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
+FLAG_* below, zero-initialised).
 
 The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
 h) first and everything is deterministic. The kernel is resumable: it returns after
@@ -35,72 +35,61 @@ STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
 N_COUNTERS = 5
 
-#: One pool entry per lifted state: its g, the pool index of its parent (-1 = none) and its
-#: FLAG_*, interleaved so that a successor costs one cache line, not three.
-POOL_DTYPE = np.dtype([("g", np.float64), ("parent", np.int32), ("flags", np.uint8)], align=True)
-#: Pool indices are int32 (parent): the pool never holds more entries than this.
-MAX_POOL = (1 << 31) - 1
-
-
-#: One open-list entry: key (f, h) and the pool index, interleaved like the pool.
-HEAP_DTYPE = np.dtype([("f", np.float64), ("h", np.float64), ("node", np.int64)], align=True)
-
-
 @njit(cache=True, inline="always")
 def _before(f1, h1, f2, h2):
     return f1 < f2 or (f1 == f2 and h1 < h2)
 
 
-@njit(cache=True, inline="always")
-def heap_push(heap, size, f, h, node):
-    """Insert key (f, h) -> node into the binary heap ``heap`` (C,) HEAP_DTYPE of ``size``
-    entries; returns the new size."""
+@njit(cache=True)
+def heap_push(hk, hn, size, f, h, node):
+    """Insert key (f, h) -> node into the heap of ``size`` entries; returns the new size.
+    ``hk`` (C, 2) float64 keys (interleaved, one cache line per comparison), ``hn`` (C,) nodes."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        e = heap[p]
-        if not _before(f, h, e.f, e.h):
+        if not _before(f, h, hk[p, 0], hk[p, 1]):
             break
-        heap[i] = e
+        hk[i, 0] = hk[p, 0]
+        hk[i, 1] = hk[p, 1]
+        hn[i] = hn[p]
         i = p
-    slot = heap[i]
-    slot.f = f
-    slot.h = h
-    slot.node = node
+    hk[i, 0] = f
+    hk[i, 1] = h
+    hn[i] = node
     return size + 1
 
 
-@njit(cache=True, inline="always")
-def heap_pop(heap, size):
+@njit(cache=True)
+def heap_pop(hk, hn, size):
     """Remove the minimum; returns (node, new size). ``size`` must be > 0."""
-    node = heap[0].node
+    node = hn[0]
     size -= 1
     if size > 0:
-        last = heap[size]
-        f = last.f
-        h = last.h
-        n = last.node
+        f = hk[size, 0]
+        h = hk[size, 1]
+        n = hn[size]
         i = 0
         while True:
             child = 2 * i + 1
             if child >= size:
                 break
             right = child + 1
-            if right < size and _before(heap[right].f, heap[right].h, heap[child].f, heap[child].h):
+            if right < size and _before(hk[right, 0], hk[right, 1], hk[child, 0], hk[child, 1]):
                 child = right
-            e = heap[child]
-            if not _before(e.f, e.h, f, h):
+            if not _before(hk[child, 0], hk[child, 1], f, h):
                 break
-            heap[i] = e
+            hk[i, 0] = hk[child, 0]
+            hk[i, 1] = hk[child, 1]
+            hn[i] = hn[child]
             i = child
-        slot = heap[i]
-        slot.f = f
-        slot.h = h
-        slot.node = n
+        hk[i, 0] = f
+        hk[i, 1] = h
+        hn[i] = n
     return node, size
 
 
-def successor_tables(next_state: np.ndarray, step_cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+@njit(cache=True)
+def successor_tables(next_state, step_cost):
     """The admissible steps of every automaton state, compacted in increasing direction order.
 
     next_state (A, 6) int32 (-1 = inadmissible) and step_cost (A, 6) float64 -> ``count`` (A,)
@@ -114,10 +103,13 @@ def successor_tables(next_state: np.ndarray, step_cost: np.ndarray) -> tuple[np.
     state = np.zeros((n, 6), dtype=np.int32)
     cost = np.zeros((n, 6), dtype=np.float64)
     for a in range(n):
-        for d in np.flatnonzero(next_state[a] >= 0):
-            k = count[a]
-            direction[a, k], state[a, k], cost[a, k] = d, next_state[a, d], step_cost[a, d]
-            count[a] += 1
+        for d in range(6):
+            if next_state[a, d] >= 0:
+                k = count[a]
+                direction[a, k] = d
+                state[a, k] = next_state[a, d]
+                cost[a, k] = step_cost[a, d]
+                count[a] = k + 1
     return count, direction, state, cost
 
 
@@ -134,8 +126,11 @@ def astar_kernel(
     goal_direction,
     cell_block,
     block_cell,
-    pool,
-    heap,
+    g,
+    parent,
+    flags,
+    hk,
+    hn,
     stack,
     f_current,
     counters,
@@ -144,14 +139,14 @@ def astar_kernel(
     """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
     offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
-    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
-    int32; h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
-    reach the goal (so one array answers both); goal_direction -1 for any. cell_block (P,) int32;
-    block_cell (B,) int64; pool (B * A,) POOL_DTYPE; heap (C,) HEAP_DTYPE keyed (f, h): ties in
-    f pop the deeper state first, full ties in the heap's own (deterministic) order; stack (S,)
-    int64 the LIFO of states whose f equals ``f_current[0]``, the f of the last state taken from
-    the heap; counters (N_COUNTERS,) int64 carried between calls. Returns a STATUS_* code; on
-    FOUND the goal pool index is counters[C_GOAL].
+    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,) int32; h (P,) float64 heuristic per padded
+    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
+    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
+    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
+    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
+    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
+    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
+    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
 
     States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
     are expanded next: with a consistent heuristic their g is already final and no open state has
@@ -159,7 +154,7 @@ def astar_kernel(
     on straight runs, where f stays constant.
     """
     n_states = last_direction.shape[0]
-    heap_cap = heap.shape[0]
+    heap_cap = hk.shape[0]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
     n_stack = counters[C_STACK]
@@ -180,12 +175,11 @@ def astar_kernel(
             n_stack -= 1
             node = stack[n_stack]
         else:
-            f_cur = heap[0].f
-            node, size = heap_pop(heap, size)
-        entry = pool[node]
-        if entry.flags != FLAG_OPEN:
+            f_cur = hk[0, 0]
+            node, size = heap_pop(hk, hn, size)
+        if flags[node] != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
-        entry.flags = FLAG_CLOSED
+        flags[node] = FLAG_CLOSED
         expansions += 1
         block = node // n_states
         a = node - block * n_states
@@ -194,7 +188,7 @@ def astar_kernel(
             counters[C_GOAL] = node
             status = STATUS_FOUND
             break
-        g_node = entry.g
+        g_node = g[node]
         has_successor = False
         for k in range(succ_count[a]):
             c2 = cell + offsets[succ_direction[a, k]]
@@ -203,38 +197,35 @@ def astar_kernel(
                 continue  # blocked, or no way on to the goal from there
             a2 = succ_state[a, k]
             b2 = cell_block[c2]
+            n2 = b2 * n_states + a2
+            fl = FLAG_UNSEEN
             if b2 >= 0:
-                n2 = b2 * n_states + a2
-                succ = pool[n2]
-                fl = succ.flags
+                fl = flags[n2]
                 if fl == FLAG_FORBIDDEN:
                     continue
-                has_successor = True
-                if fl >= FLAG_CLOSED:
-                    continue
-                g2 = g_node + succ_cost[a, k]
-                if fl == FLAG_OPEN and g2 >= succ.g:
-                    continue
-            else:  # first visit of this cell: hand out the next block
-                has_successor = True
-                g2 = g_node + succ_cost[a, k]
+            has_successor = True
+            if fl >= FLAG_CLOSED:
+                continue
+            g2 = g_node + succ_cost[a, k]
+            if fl == FLAG_OPEN and g2 >= g[n2]:
+                continue
+            if b2 < 0:  # first visit of this cell: hand out the next block
                 b2 = n_blocks
                 cell_block[c2] = b2
                 block_cell[b2] = c2
                 n_blocks += 1
                 n2 = b2 * n_states + a2
-                succ = pool[n2]
-            succ.g = g2
-            succ.parent = node
-            succ.flags = FLAG_OPEN
+            g[n2] = g2
+            parent[n2] = node
+            flags[n2] = FLAG_OPEN
             f2 = g2 + hv
             if f2 <= f_cur:
                 stack[n_stack] = n2
                 n_stack += 1
             else:
-                size = heap_push(heap, size, f2, hv, n2)
+                size = heap_push(hk, hn, size, f2, hv, n2)
         if not has_successor:
-            entry.flags = FLAG_DEAD
+            flags[node] = FLAG_DEAD
     counters[C_HEAP] = size
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
@@ -336,29 +327,28 @@ def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
 
 
 @njit(cache=True)
-def release(cell_block, block_cell, pool, n_blocks, n_states):
+def release(cell_block, block_cell, flags, n_blocks, n_states):
     """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
     for b in range(n_blocks):
         cell_block[block_cell[b]] = -1
-    for n in range(n_blocks * n_states):
-        pool[n].flags = 0
+    flags[: n_blocks * n_states] = 0
 
 
 @njit(cache=True)
-def trace_path(pool, goal_node, block_cell, n_states, offsets, step_kappa):
+def trace_path(parent, goal_node, block_cell, n_states, offsets, step_kappa):
     """The path to ``goal_node`` following parent pointers: (flat cells (N+1,) int64 from the
     start, step directions (N,) int64, sum of step_kappa along it, added from the start like
     MotionModel.run)."""
     length = 1
     s = goal_node
-    while pool[s].parent >= 0:
-        s = pool[s].parent
+    while parent[s] >= 0:
+        s = parent[s]
         length += 1
     nodes = np.empty(length, dtype=np.int64)
     s = goal_node
     for i in range(length - 1, -1, -1):
         nodes[i] = s
-        s = pool[s].parent
+        s = parent[s]
     flat = np.empty(length, dtype=np.int64)
     for i in range(length):
         flat[i] = block_cell[nodes[i] // n_states]
