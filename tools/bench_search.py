@@ -1,6 +1,6 @@
 """Benchmark of planner.search on MovingAI maps and ROS map_server maps (not a test).
 
-    /work/venv/bin/python tools/bench_search.py [--data ../shared/data] [--per-map 12] [--ros-pairs 8]
+    /work/venv/bin/python tools/bench_search.py [--data ../shared/data] [--per-map 12] [--ros-pairs 8] [--repeat 3]
 
 For each map the raster is turned into a hex grid conservatively (a hex cell is free iff every
 raster pixel its hexagon overlaps is passable and inside the map; exact square/hexagon overlap
@@ -8,7 +8,7 @@ test): MovingAI at r_c = 1 map cell, ROS maps at r_c = r_min / 3.329 with r_min 
 inflating obstacles and unknown space by the 0.25 m footprint. Every query is run with the c3
 model (defaults: curvature_penalty, w_n 1, w_kappa 5, obstacle_aware), with the `unconstrained`
 model, and with pyastar2d (8-connected A* on the same raster, same pixels as the hex endpoints),
-all in this process. Sample: per MovingAI map, ``--per-map`` scenarios evenly spaced over those
+all in this process, in turn, ``--repeat`` times per query (times are per-query medians). Sample: per MovingAI map, ``--per-map`` scenarios evenly spaced over those
 of length >= 256 (fewer if the map has fewer); per ROS map, ``--ros-pairs`` random free pairs
 (seed 0) at least 40 cells apart (15 on small maps) in the largest free component. Scenarios whose start or goal
 cell is blocked after rasterisation are skipped and counted.
@@ -149,18 +149,19 @@ def timed(fn, *args, **kwargs):
     return out, time.perf_counter() - w0, time.thread_time() - c0
 
 
-def run_query(grid, weights, start, goal, start_px, goal_px):
-    """c3 search, unconstrained search and pyastar2d (8-connected) for one query."""
+def run_query(grid, weights, start, goal, start_px, goal_px, repeat=1):
+    """c3 search, unconstrained search and pyastar2d (8-connected) for one query, the three run
+    in turn ``repeat`` times; every time is the median over the repeats."""
     import pyastar2d
 
-    c3, c3_wall, c3_cpu = timed(search, grid, start, goal)
-    un, un_wall, un_cpu = timed(search, grid, start, goal, model="unconstrained")
-    path, py_wall, py_cpu = timed(pyastar2d.astar_path, weights, start_px, goal_px, allow_diagonal=True)
-    return {
-        "c3": c3, "un": un, "py_ok": path is not None,
-        "c3_wall": c3_wall, "c3_cpu": c3_cpu, "un_wall": un_wall, "un_cpu": un_cpu,
-        "py_wall": py_wall, "py_cpu": py_cpu,
-    }  # fmt: skip
+    times = {k: [] for k in ("c3_wall", "c3_cpu", "un_wall", "un_cpu", "py_wall", "py_cpu")}
+    for _ in range(repeat):
+        c3, c3_wall, c3_cpu = timed(search, grid, start, goal)
+        un, un_wall, un_cpu = timed(search, grid, start, goal, model="unconstrained")
+        path, py_wall, py_cpu = timed(pyastar2d.astar_path, weights, start_px, goal_px, allow_diagonal=True)
+        for k, v in zip(times, (c3_wall, c3_cpu, un_wall, un_cpu, py_wall, py_cpu)):
+            times[k].append(v)
+    return {"c3": c3, "un": un, "py_ok": path is not None, **{k: float(np.median(v)) for k, v in times.items()}}
 
 
 def pct(a, p):
@@ -170,6 +171,8 @@ def pct(a, p):
 def summarise(label, rows, skipped):
     col = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0] if k.endswith(("_wall", "_cpu"))} if rows else {}
     exp = np.array([r["c3"].expansions for r in rows], dtype=float)
+    # expanded lifted states per cell of the returned path (ok queries only)
+    per_cell = np.array([r["c3"].expansions / len(r["c3"].path.cells) for r in rows if r["c3"].path is not None])
     statuses = {}
     for r in rows:
         statuses[r["c3"].status.value] = statuses.get(r["c3"].status.value, 0) + 1
@@ -190,6 +193,7 @@ def summarise(label, rows, skipped):
         "un_cpu_med_ms": 1e3 * pct(col.get("un_cpu", []), 50),
         "py_cpu_med_ms": 1e3 * pct(col.get("py_cpu", []), 50),
         "exp_med": pct(exp, 50),
+        "exp_per_cell": pct(per_cell, 50),
         "rate": float(exp.sum() / max(col["c3_cpu"].sum(), 1e-9)) if rows else math.nan,
         "ratio_un": ratio("c3_cpu", "un_cpu"),
         "ratio_py": ratio("c3_cpu", "py_cpu"),
@@ -200,7 +204,7 @@ def summarise(label, rows, skipped):
 def print_table(summaries):
     head = (
         f"{'map (hex rows x cols)':<34} {'n':>3} {'skip':>4} {'ok':>3} {'wall med':>8} {'wall p95':>8} "
-        f"{'cpu med':>7} {'cpu p95':>7} {'unc cpu':>7} {'pyA* cpu':>8} {'exp med':>7} {'Mexp/s':>6} "
+        f"{'cpu med':>7} {'cpu p95':>7} {'unc cpu':>7} {'pyA* cpu':>8} {'exp med':>7} {'exp/cell':>8} {'Mexp/s':>6} "
         f"{'c3/unc':>6} {'c3/pyA*':>7} {'(wall)':>6}"
     )
     print(head)
@@ -209,7 +213,7 @@ def print_table(summaries):
         print(
             f"{s['label']:<34} {s['n']:>3} {s['skipped']:>4} {s['ok']:>3} {s['c3_med_ms']:>8.1f} {s['c3_p95_ms']:>8.1f} "
             f"{s['c3_cpu_med_ms']:>7.1f} {s['c3_cpu_p95_ms']:>7.1f} {s['un_cpu_med_ms']:>7.2f} {s['py_cpu_med_ms']:>8.2f} "
-            f"{s['exp_med']:>7.0f} {s['rate'] / 1e6:>6.2f} {s['ratio_un']:>6.1f} {s['ratio_py']:>7.2f} {s['ratio_py_wall']:>6.2f}"
+            f"{s['exp_med']:>7.0f} {s['exp_per_cell']:>8.1f} {s['rate'] / 1e6:>6.2f} {s['ratio_un']:>6.1f} {s['ratio_py']:>7.2f} {s['ratio_py_wall']:>6.2f}"
         )
 
 
@@ -217,6 +221,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1] / ".." / "shared" / "data")
     ap.add_argument("--per-map", type=int, default=12)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per query; times are per-query medians")
     ap.add_argument("--ros-pairs", type=int, default=8)
     ap.add_argument("--maps", nargs="*", default=None, help="only these map stems")
     ap.add_argument("--movingai-rc", type=float, default=1.0, help="hex apothem in MovingAI map cells")
@@ -247,7 +252,7 @@ def main(argv=None) -> int:
             if not (grid.is_free(np.array([start]))[0] and grid.is_free(np.array([goal]))[0]):
                 skipped += 1
                 continue
-            rows.append(run_query(grid, weights, start, goal, (sy, sx), (gy, gx)))
+            rows.append(run_query(grid, weights, start, goal, (sy, sx), (gy, gx), args.repeat))
         label = f"{map_path.stem} ({grid.height}x{grid.width})"
         summaries.append(summarise(label, rows, skipped))
         all_rows += rows
@@ -290,7 +295,7 @@ def main(argv=None) -> int:
             if int(np.abs(a - b).sum() + abs((a - b).sum())) // 2 < (40 if tries <= 1000 else 15):
                 continue
             a, b = tuple(int(v) for v in a), tuple(int(v) for v in b)
-            rows.append(run_query(grid, weights, a, b, cell_to_pixel(grid, a), cell_to_pixel(grid, b)))
+            rows.append(run_query(grid, weights, a, b, cell_to_pixel(grid, a), cell_to_pixel(grid, b), args.repeat))
         label = f"{yaml_path.stem} ({grid.height}x{grid.width})"
         summaries.append(summarise(label, rows, 0))
         ros_rows += rows
@@ -302,6 +307,7 @@ def main(argv=None) -> int:
         "\nc3 statuses MovingAI:", movingai["statuses"], " ROS:", ros["statuses"],
         "\nTimes in ms per query for the whole search() call (validation, heuristic BFS, kernel, path);"
         " wall = perf_counter, cpu = this thread's CPU time (the 2-core machine is shared)."
+        " exp/cell = median of expanded lifted states / cells of the returned path (ok queries)."
         " Mexp/s = all expanded lifted states / all c3 CPU time. c3/unc, c3/pyA* = median per-query"
         " CPU-time ratio; (wall) = the same on wall time.",
     )  # fmt: skip

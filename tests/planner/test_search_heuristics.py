@@ -1,0 +1,135 @@
+"""Heuristics and the kernel's input tables (planner.heuristics, planner.search_kernel).
+
+The obstacle-aware heuristic is checked against a plain-Python BFS written here, value for value
+(the kernel no longer takes the maximum with the euclidean distance, so that maximum must never
+bind); consistency is checked on every edge of random maps; the compacted successor tables and
+the path's curvature sum are checked against the MotionModel they come from.
+"""
+
+from __future__ import annotations
+
+import collections
+import random
+
+import numpy as np
+import pytest
+
+from hexgrid import DIRECTIONS, CellState, HexGrid, Layout
+from planner import search
+from planner.derived_model import auto_model
+from planner.heuristics import euclidean, obstacle_aware
+from planner.motion_model import c3_model, unconstrained_model
+from planner.search_kernel import successor_tables
+
+
+def random_grid(rng: random.Random, h: int, w: int, density: float) -> HexGrid:
+    states = np.array([[CellState.OCCUPIED if rng.random() < density else CellState.FREE for _ in range(w)]
+                       for _ in range(h)], dtype=np.uint8)  # fmt: skip
+    return HexGrid(Layout(1.0), rng.randint(-5, 5), rng.randint(-5, 5), states)
+
+
+def python_bfs(grid: HexGrid, goal: tuple[int, int]) -> dict[tuple[int, int], int]:
+    """Steps from the goal to every free cell reachable through free cells."""
+    free = {(int(q), int(r)) for q, r in grid.cells(CellState.FREE)}
+    dist = {goal: 0}
+    queue = collections.deque([goal])
+    while queue:
+        c = queue.popleft()
+        for dq, dr in DIRECTIONS:
+            n = (c[0] + int(dq), c[1] + int(dr))
+            if n in free and n not in dist:
+                dist[n] = dist[c] + 1
+                queue.append(n)
+    return dist
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_obstacle_aware_is_w_n_times_bfs_and_at_least_euclidean(seed):
+    rng = random.Random(seed)
+    grid = random_grid(rng, rng.randint(3, 25), rng.randint(3, 25), rng.uniform(0.0, 0.4))
+    free = grid.cells(CellState.FREE)
+    if len(free) == 0:
+        return
+    goal = tuple(int(v) for v in free[rng.randrange(len(free))])
+    w_n = rng.choice([1.0, 0.7, 3.3, 1e-3])
+    oa = obstacle_aware(grid, goal, w_n)
+    eu = euclidean(grid, goal, w_n)
+    dist = python_bfs(grid, goal)
+    flat = grid.flat_index(grid.cells())
+    for cell, f in zip(grid.cells(), flat):
+        c = (int(cell[0]), int(cell[1]))
+        if c in dist:
+            assert oa[f] == w_n * float(dist[c]) == max(oa[f], eu[f])  # exact: the maximum never binds
+        else:
+            assert oa[f] == np.inf
+    assert np.all(oa[np.setdiff1d(np.arange(len(oa)), flat)] == np.inf)  # the padding border
+
+
+def test_float_euclidean_never_exceeds_the_hex_distance():
+    # an open grid around the goal: the BFS value is the hex distance, exactly representable; the
+    # euclidean value equals it in exact arithmetic along the six axes and must not round above
+    r = 150
+    grid = HexGrid(Layout(1.0), -r, -r, np.zeros((2 * r + 1, 2 * r + 1), dtype=np.uint8))
+    for w_n in (1.0, 0.3):
+        oa, eu = obstacle_aware(grid, (0, 0), w_n), euclidean(grid, (0, 0), w_n)
+        ok = np.isfinite(eu)
+        assert np.all(eu[ok] <= oa[ok])
+        for d in DIRECTIONS:  # the axes themselves are where equality holds
+            cells = np.arange(1, r + 1)[:, None] * d[None, :]
+            cells = cells[grid.in_storage(cells)]
+            f = grid.flat_index(cells)
+            assert np.all(oa[f] == w_n * np.abs(cells).max(axis=1))
+
+
+@pytest.mark.parametrize("name", ["euclidean", "obstacle_aware"])
+@pytest.mark.parametrize("seed", range(20))
+def test_heuristics_are_consistent_and_zero_at_the_goal(name, seed):
+    rng = random.Random(100 + seed)
+    grid = random_grid(rng, rng.randint(5, 20), rng.randint(5, 20), rng.uniform(0.0, 0.35))
+    free = grid.cells(CellState.FREE)
+    if len(free) == 0:
+        return
+    goal = tuple(int(v) for v in free[rng.randrange(len(free))])
+    w_n = rng.choice([1.0, 2.5])
+    h = (euclidean if name == "euclidean" else obstacle_aware)(grid, goal, w_n)
+    assert h[grid.flat_index(np.array([goal]))[0]] == 0.0
+    flat = grid.flat_index(free)
+    for off in grid.neighbour_offsets():
+        a, b = h[flat], h[flat + off]
+        both = np.isfinite(a) & np.isfinite(b)
+        # every step costs at least w_n; the euclidean bound may round by an ulp
+        assert np.all(a[both] <= w_n + b[both] + 1e-12)
+
+
+@pytest.mark.parametrize("model", [c3_model(), c3_model("ribbon"), unconstrained_model(), auto_model(10.0)],
+                         ids=["c3", "c3-ribbon", "unconstrained", "auto10"])  # fmt: skip
+def test_successor_tables_list_the_admissible_steps_in_direction_order(model):
+    cost = 1.0 + 5.0 * model.step_kappa
+    count, direction, state, step_cost = successor_tables(model.next_state, cost)
+    for a in range(model.n_states):
+        ds = np.flatnonzero(model.next_state[a] >= 0)
+        assert count[a] == len(ds)
+        assert list(direction[a, : count[a]]) == list(ds)
+        assert list(state[a, : count[a]]) == list(model.next_state[a, ds])
+        assert list(step_cost[a, : count[a]]) == list(cost[a, ds])
+
+
+@pytest.mark.parametrize("seed", range(15))
+def test_reported_curvature_is_the_model_sum_along_the_path(seed):
+    rng = random.Random(200 + seed)
+    grid = random_grid(rng, rng.randint(10, 24), rng.randint(10, 24), 0.15)
+    free = grid.cells(CellState.FREE)
+    if len(free) < 2:
+        return
+    s, g = (tuple(int(v) for v in free[rng.randrange(len(free))]) for _ in range(2))
+    model = rng.choice([c3_model(), auto_model(10.0)])
+    sd = rng.choice([None, 0, 4])
+    res = search(grid, s, g, model=model, start_direction=sd, w_kappa=3.0)
+    if res.path is None:
+        return
+    a, kappa = model.run(res.path.directions, model.start_state_with_heading(sd))
+    assert a >= 0
+    assert res.cost_curvature == 3.0 * kappa  # the same additions in the same order
+    assert res.cost_cells == float(len(res.path.directions))
+    steps = np.diff(res.path.cells, axis=0)
+    assert np.array_equal(DIRECTIONS[res.path.directions], steps)
