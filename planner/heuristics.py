@@ -11,7 +11,7 @@ import numpy as np
 
 from hexgrid import CellState, HexGrid
 
-from .search_kernel import fill_euclidean, fill_obstacle_aware
+from .search_kernel import bfs_begin, fill_euclidean, fill_obstacle_aware
 
 HEURISTICS: tuple[str, ...] = ("euclidean", "obstacle_aware")
 
@@ -47,18 +47,26 @@ def fill_heuristic(
     grid: HexGrid,
     goal: tuple[int, int],
     w_n: float,
+    bfs_state: np.ndarray | None = None,
 ) -> None:
     """Write the named heuristic into ``out`` (P,) float64, reusing caller buffers: ``queue`` (P,)
     int64 and ``todo`` (P,) bool scratch (obstacle_aware only), ``free`` the padded free mask
-    (computed when None).
+    (computed when None). With ``bfs_state`` ((4,) int64) obstacle_aware is only begun: ``out``
+    is NaN on free cells the BFS has not reached, and search_kernel.bfs_extend(out, queue, todo,
+    offsets, bfs_state, w_n, cell) continues it on demand (the search's kernel does).
     Raises ValueError for an unknown name."""
     gq, gr = int(goal[0]), int(goal[1])
     if free is None:
         free = grid.padded_states() == CellState.FREE
     if name == "euclidean":
         fill_euclidean(out, free, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
+        if bfs_state is not None:
+            bfs_state[:] = 0  # nothing to continue
     elif name == "obstacle_aware":
         goal_flat = int(grid.flat_index(np.array([goal]))[0])
-        fill_obstacle_aware(out, queue, todo, free, grid.neighbour_offsets(), goal_flat, float(w_n))
+        if bfs_state is None:
+            fill_obstacle_aware(out, queue, todo, free, grid.neighbour_offsets(), goal_flat, float(w_n))
+        else:
+            bfs_begin(out, queue, todo, free, goal_flat, bfs_state)
     else:
         raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")

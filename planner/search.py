@@ -38,6 +38,7 @@ from .search_kernel import (
     STATUS_FOUND,
     STATUS_GROW,
     astar_kernel,
+    bfs_extend,
     fill_free,
     release,
     successor_tables,
@@ -230,6 +231,7 @@ class _Workspace:
         self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
+        self.bfs_state = np.zeros(4, dtype=np.int64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
@@ -425,7 +427,7 @@ def _run(
     n_states = mm.n_states
     free, h = ws.free, ws.h
     fill_free(grid.states, free)
-    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n)
+    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n, ws.bfs_state)
     start_flat = _flat(grid, start_c)
     goal_flat = _flat(grid, goal_c)
     succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
@@ -439,19 +441,20 @@ def _run(
 
     if ws.flags[start_node] == FLAG_FORBIDDEN:
         return fail(Status.NO_VALID_PATH, "the start state itself is forbidden")
-    if not np.isfinite(h[start_flat]):
+    offsets = grid.neighbour_offsets()
+    if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
     ws.g[start_node] = 0.0
     ws.parent[start_node] = -1
     ws.flags[start_node] = FLAG_OPEN
     ws.push_start(start_node, float(h[start_flat]))
-    offsets = grid.neighbour_offsets()
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
+            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
+            h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
             ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip

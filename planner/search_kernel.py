@@ -122,6 +122,10 @@ def astar_kernel(
     succ_cost,
     last_direction,
     h,
+    bfs_queue,
+    bfs_todo,
+    bfs_state,
+    w_n,
     goal_flat,
     goal_direction,
     cell_block,
@@ -139,8 +143,10 @@ def astar_kernel(
     """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
     offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
-    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,) int32; h (P,) float64 heuristic per padded
-    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
+    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
+    int32; h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
+    reach the goal (so one array answers both), NaN where the lazy obstacle-aware BFS has not
+    been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
     goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
     parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
     heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
@@ -193,6 +199,8 @@ def astar_kernel(
         for k in range(succ_count[a]):
             c2 = cell + offsets[succ_direction[a, k]]
             hv = h[c2]
+            if hv != hv:
+                hv = bfs_extend(h, bfs_queue, bfs_todo, offsets, bfs_state, w_n, c2)
             if hv == np.inf:
                 continue  # blocked, or no way on to the goal from there
             a2 = succ_state[a, k]
@@ -234,38 +242,76 @@ def astar_kernel(
     return status
 
 
+# The obstacle-aware heuristic is a unit-step hex BFS from the goal, run lazily: ``bfs_begin`` sets
+# h = NaN (not reached yet) on free cells and inf on the others, and ``bfs_extend`` continues the
+# BFS until the cell asked for is reached. The search only asks for the cells it touches, so on a
+# short query most of a large map is never visited; every value it reads is the full BFS value,
+# so the search is the same as with the whole array filled first. BFS state between calls:
+# ``state`` (4,) int64 = queue head, queue tail, end of the current layer, steps of the next layer.
+
+
 @njit(cache=True)
-def _bfs_into(out, queue, todo, free, offsets, source, step):
-    """Unit-step hex BFS from ``source`` through free cells: ``out`` (float) = ``step`` x the
-    number of steps, inf where unreachable (the source counts as reached even when not free).
-    ``queue`` (int64) and ``todo`` (bool) are scratch of at least len(out); on return
-    ``queue[:n]`` holds the ``n`` reached cells in BFS order, which is returned."""
-    out[:] = np.inf
-    todo[:] = free  # free and not reached yet: one byte per neighbour test
-    out[source] = 0.0
+def bfs_begin(h, queue, todo, free, source, state):
+    """Start the BFS from ``source`` (reached even when not free): h (P,) float64 as above, todo
+    (P,) bool = free and not reached yet (one byte per neighbour test), queue (P,) int64."""
+    for c in range(h.shape[0]):
+        h[c] = np.nan if free[c] else np.inf
+    todo[:] = free
+    h[source] = 0.0
     todo[source] = False
     queue[0] = source
-    head = 0
-    tail = 1
-    layer_end = 1
-    steps = 1.0
-    value = step
+    state[0] = 0
+    state[1] = 1
+    state[2] = 1
+    state[3] = 1
+
+
+@njit(cache=True)
+def bfs_extend(h, queue, todo, offsets, state, step, target):
+    """Continue the BFS until ``h[target]`` is known (``target`` < 0: to the end); a cell reached
+    after k steps gets ``step * k``. Returns h[target], which is set to inf when the BFS ends
+    without reaching it (0.0 for target < 0)."""
+    head, tail, layer_end, steps = state[0], state[1], state[2], state[3]
+    value = step * float(steps)
     o0, o1, o2, o3, o4, o5 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5]
-    while head < tail:
+    while head < tail and (target < 0 or h[target] != h[target]):
         if head == layer_end:  # the next BFS layer starts: its neighbours are one step further
             layer_end = tail
-            steps += 1.0
-            value = step * steps
+            steps += 1
+            value = step * float(steps)
         c = queue[head]
         head += 1
         for o in (o0, o1, o2, o3, o4, o5):
             c2 = c + o
             if todo[c2]:
                 todo[c2] = False
-                out[c2] = value
+                h[c2] = value
                 queue[tail] = c2
                 tail += 1
-    return tail
+    state[0], state[1], state[2], state[3] = head, tail, layer_end, steps
+    if target < 0:
+        return 0.0
+    if h[target] != h[target]:  # the BFS is over: the goal cannot be reached from there
+        h[target] = np.inf
+    return h[target]
+
+
+@njit(cache=True)
+def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
+    """``w_n`` x unit-step hex BFS distance from the goal through free cells into out (P,); inf
+    where the goal is unreachable. ``queue`` (P,) int64 and ``todo`` (P,) bool are scratch.
+
+    This equals ``w_n`` x max(BFS distance, euclidean distance) (design.md section 4) value for
+    value: a path of k unit steps spans at most k, and the float euclidean distance of an offset
+    k steps along an axis rounds to exactly k (tests/planner/test_search_heuristics.py checks
+    both), so the maximum is always the BFS term.
+    """
+    state = np.empty(4, dtype=np.int64)
+    bfs_begin(out, queue, todo, free, goal_flat, state)
+    bfs_extend(out, queue, todo, offsets, state, w_n, -1)
+    for c in range(out.shape[0]):
+        if out[c] != out[c]:
+            out[c] = np.inf
 
 
 @njit(cache=True)
@@ -274,7 +320,7 @@ def bfs_steps(free, offsets, source):
     -1 where unreachable). The source itself counts as reachable even when not free."""
     n = free.shape[0]
     out = np.empty(n, dtype=np.float64)
-    _bfs_into(out, np.empty(n, dtype=np.int64), np.empty(n, dtype=np.bool_), free, offsets, source, 1.0)
+    fill_obstacle_aware(out, np.empty(n, dtype=np.int64), np.empty(n, dtype=np.bool_), free, offsets, source, 1.0)
     dist = np.full(n, -1, dtype=np.int32)
     for c in range(n):
         if out[c] != np.inf:
@@ -311,19 +357,6 @@ def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
     pw = width + 2
     for flat in range(out.shape[0]):
         out[flat] = w_n * _euclid(flat, pw, q0, r0, goal_q, goal_r) if free[flat] else np.inf
-
-
-@njit(cache=True)
-def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
-    """``w_n`` x unit-step hex BFS distance from the goal through free cells into out; inf where
-    the goal is unreachable. ``queue`` (int64) and ``todo`` (bool) are scratch of len(out).
-
-    This equals ``w_n`` x max(BFS distance, euclidean distance) (design.md section 4) value for
-    value: a path of k unit steps spans at most k, and the float euclidean distance of an offset
-    k steps along an axis rounds to exactly k (tests/planner/test_search.py checks both), so the
-    maximum is always the BFS term.
-    """
-    _bfs_into(out, queue, todo, free, offsets, goal_flat, w_n)
 
 
 @njit(cache=True)

@@ -133,3 +133,28 @@ def test_reported_curvature_is_the_model_sum_along_the_path(seed):
     assert res.cost_cells == float(len(res.path.directions))
     steps = np.diff(res.path.cells, axis=0)
     assert np.array_equal(DIRECTIONS[res.path.directions], steps)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
+    from planner.heuristics import fill_heuristic
+    from planner.search_kernel import bfs_extend
+
+    rng = random.Random(300 + seed)
+    grid = random_grid(rng, rng.randint(5, 30), rng.randint(5, 30), rng.uniform(0.0, 0.4))
+    free_cells = grid.cells(CellState.FREE)
+    if len(free_cells) == 0:
+        return
+    goal = tuple(int(v) for v in free_cells[rng.randrange(len(free_cells))])
+    w_n = rng.choice([1.0, 0.45])
+    full = obstacle_aware(grid, goal, w_n)
+    n = len(full)
+    h, queue, todo, state = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_), np.empty(4, np.int64)
+    fill_heuristic("obstacle_aware", h, queue, todo, None, grid, goal, w_n, state)
+    assert np.all(np.isnan(h[np.isfinite(full)]) | (h[np.isfinite(full)] == full[np.isfinite(full)]))
+    offsets = grid.neighbour_offsets()
+    for flat in rng.sample(range(n), min(n, 60)):
+        value = h[flat] if not np.isnan(h[flat]) else bfs_extend(h, queue, todo, offsets, state, w_n, flat)
+        assert value == full[flat]
+        known = ~np.isnan(h)
+        assert np.array_equal(h[known], full[known])  # nothing read so far differs from the full array
