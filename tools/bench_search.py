@@ -8,10 +8,11 @@ test): MovingAI at r_c = 1 map cell, ROS maps at r_c = r_min / 3.329 with r_min 
 inflating obstacles and unknown space by the 0.25 m footprint. Every query is run with the c3
 model (defaults: curvature_penalty, w_n 1, w_kappa 5, obstacle_aware), with the `unconstrained`
 model, and with pyastar2d (8-connected A* on the same raster, same pixels as the hex endpoints),
-all in this process, in turn, ``--repeat`` times per query (times are per-query medians). Sample: per MovingAI map, ``--per-map`` scenarios evenly spaced over those
-of length >= 256 (fewer if the map has fewer); per ROS map, ``--ros-pairs`` random free pairs
-(seed 0) at least 40 cells apart (15 on small maps) in the largest free component. Scenarios whose start or goal
-cell is blocked after rasterisation are skipped and counted.
+all in this process, in turn, ``--repeat`` times per query (times are per-query medians).
+Sample: per MovingAI map, ``--per-map`` scenarios evenly spaced over those of length >= 256
+(fewer if the map has fewer); per ROS map, ``--ros-pairs`` random free pairs (seed 0) at least 40
+cells apart (15 on small maps) in the largest free component. Scenarios whose start or goal cell
+is blocked after rasterisation are skipped and counted.
 
 Needs pyastar2d (benchmark-only: ``/work/venv/bin/pip install pyastar2d``) and opencv.
 """

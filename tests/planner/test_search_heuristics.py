@@ -28,6 +28,13 @@ def random_grid(rng: random.Random, h: int, w: int, density: float) -> HexGrid:
     return HexGrid(Layout(1.0), rng.randint(-5, 5), rng.randint(-5, 5), states)
 
 
+def grid_and_goal(rng: random.Random, max_side: int, max_density: float) -> tuple[HexGrid, tuple[int, int] | None]:
+    """A random grid of 3..max_side cells a side and a random free goal (None if nothing is free)."""
+    grid = random_grid(rng, rng.randint(3, max_side), rng.randint(3, max_side), rng.uniform(0.0, max_density))
+    free = grid.cells(CellState.FREE)
+    return grid, (tuple(int(v) for v in free[rng.randrange(len(free))]) if len(free) else None)
+
+
 def python_bfs(grid: HexGrid, goal: tuple[int, int]) -> dict[tuple[int, int], int]:
     """Steps from the goal to every free cell reachable through free cells."""
     free = {(int(q), int(r)) for q, r in grid.cells(CellState.FREE)}
@@ -46,11 +53,9 @@ def python_bfs(grid: HexGrid, goal: tuple[int, int]) -> dict[tuple[int, int], in
 @pytest.mark.parametrize("seed", range(40))
 def test_obstacle_aware_is_w_n_times_bfs_and_at_least_euclidean(seed):
     rng = random.Random(seed)
-    grid = random_grid(rng, rng.randint(3, 25), rng.randint(3, 25), rng.uniform(0.0, 0.4))
-    free = grid.cells(CellState.FREE)
-    if len(free) == 0:
+    grid, goal = grid_and_goal(rng, 25, 0.4)
+    if goal is None:
         return
-    goal = tuple(int(v) for v in free[rng.randrange(len(free))])
     w_n = rng.choice([1.0, 0.7, 3.3, 1e-3])
     oa = obstacle_aware(grid, goal, w_n)
     eu = euclidean(grid, goal, w_n)
@@ -85,11 +90,10 @@ def test_float_euclidean_never_exceeds_the_hex_distance():
 @pytest.mark.parametrize("seed", range(20))
 def test_heuristics_are_consistent_and_zero_at_the_goal(name, seed):
     rng = random.Random(100 + seed)
-    grid = random_grid(rng, rng.randint(5, 20), rng.randint(5, 20), rng.uniform(0.0, 0.35))
-    free = grid.cells(CellState.FREE)
-    if len(free) == 0:
+    grid, goal = grid_and_goal(rng, 20, 0.35)
+    if goal is None:
         return
-    goal = tuple(int(v) for v in free[rng.randrange(len(free))])
+    free = grid.cells(CellState.FREE)
     w_n = rng.choice([1.0, 2.5])
     h = (euclidean if name == "euclidean" else obstacle_aware)(grid, goal, w_n)
     assert h[grid.flat_index(np.array([goal]))[0]] == 0.0
@@ -141,11 +145,9 @@ def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
     from planner.search_kernel import bfs_extend
 
     rng = random.Random(300 + seed)
-    grid = random_grid(rng, rng.randint(5, 30), rng.randint(5, 30), rng.uniform(0.0, 0.4))
-    free_cells = grid.cells(CellState.FREE)
-    if len(free_cells) == 0:
+    grid, goal = grid_and_goal(rng, 30, 0.4)
+    if goal is None:
         return
-    goal = tuple(int(v) for v in free_cells[rng.randrange(len(free_cells))])
     w_n = rng.choice([1.0, 0.45])
     full = obstacle_aware(grid, goal, w_n)
     n = len(full)
