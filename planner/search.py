@@ -38,8 +38,10 @@ from .search_kernel import (
     STATUS_FOUND,
     STATUS_GROW,
     astar_kernel,
+    bfs_extend,
     fill_free,
     release,
+    successor_tables,
     trace_path,
 )
 
@@ -113,8 +115,15 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
     )
 
 
+def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
+    """Padded flat index of a stored cell (HexGrid.flat_index for one cell, without arrays)."""
+    return (cell[1] - grid.r0 + 1) * grid.padded_width + (cell[0] - grid.q0 + 1)
+
+
 def _check_endpoint(grid: HexGrid, cell: tuple[int, int], outside: Status, occupied: Status, what: str) -> None:
-    state = int(grid.state(np.array([cell]))[0])
+    row, col = cell[1] - grid.r0, cell[0] - grid.q0
+    inside = 0 <= row < grid.height and 0 <= col < grid.width
+    state = int(grid.states[row, col]) if inside else CellState.OUTSIDE
     if state == CellState.OUTSIDE:
         raise _Invalid(outside, f"{what} cell {cell} is outside the map")
     if state != CellState.FREE:
@@ -180,12 +189,14 @@ def _failure(status: Status, message: str, heuristic: str, model: str, t0: float
     )
 
 
-def grid_path_of(cells: np.ndarray) -> GridPath:
-    """The GridPath of a cell sequence (N+1, 2): directions, turns (-2..3) and per 5-cell window
-    the paper's primitive ID (0 for a window that is not an admissible c3 primitive)."""
+def grid_path_of(cells: np.ndarray, directions: np.ndarray | None = None) -> GridPath:
+    """The GridPath of a cell sequence (N+1, 2): directions (derived unless given, (N,) int64),
+    turns (-2..3) and per 5-cell window the paper's primitive ID (0 for a window that is not an
+    admissible c3 primitive)."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    steps = np.diff(cells, axis=0)
-    directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
+    if directions is None:
+        steps = np.diff(cells, axis=0)
+        directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
     turns = (np.diff(directions) % 6).astype(np.int64)
     turns[turns > 3] -= 6
     n_windows = max(len(turns) - 2, 0)
@@ -214,11 +225,13 @@ class _Workspace:
         self.free_all = np.empty(0, dtype=np.bool_)
         self.h_all = np.empty(0, dtype=np.float64)
         self.queue_all = np.empty(0, dtype=np.int64)
+        self.todo_all = np.empty(0, dtype=np.bool_)
         self._new_pool(_INITIAL_BLOCKS * 67)
         self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
         self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
+        self.bfs_state = np.zeros(4, dtype=np.int64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
@@ -236,6 +249,7 @@ class _Workspace:
             self.free_all = np.empty(n_cells, dtype=np.bool_)
             self.h_all = np.empty(n_cells, dtype=np.float64)
             self.queue_all = np.empty(n_cells, dtype=np.int64)
+            self.todo_all = np.empty(n_cells, dtype=np.bool_)
         self.n_cells = n_cells
         self.n_states = n_states
         self.counters[:] = 0
@@ -248,6 +262,7 @@ class _Workspace:
         self.free = self.free_all[:n]
         self.h = self.h_all[:n]
         self.queue = self.queue_all[:n]
+        self.todo = self.todo_all[:n]
         blocks = len(self.g_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
         self.g = self.g_all[: blocks * self.n_states]
@@ -412,10 +427,10 @@ def _run(
     n_states = mm.n_states
     free, h = ws.free, ws.h
     fill_free(grid.states, free)
-    fill_heuristic(heuristic, h, ws.queue, free, grid, goal_c, w_n)
-    start_flat = int(grid.flat_index(np.array([start_c]))[0])
-    goal_flat = int(grid.flat_index(np.array([goal_c]))[0])
-    step_cost = w_n + w_kappa * mm.step_kappa
+    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n, ws.bfs_state)
+    start_flat = _flat(grid, start_c)
+    goal_flat = _flat(grid, goal_c)
+    succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -426,19 +441,20 @@ def _run(
 
     if ws.flags[start_node] == FLAG_FORBIDDEN:
         return fail(Status.NO_VALID_PATH, "the start state itself is forbidden")
-    if not np.isfinite(h[start_flat]):
+    offsets = grid.neighbour_offsets()
+    if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
     ws.g[start_node] = 0.0
     ws.parent[start_node] = -1
     ws.flags[start_node] = FLAG_OPEN
     ws.push_start(start_node, float(h[start_flat]))
-    offsets = grid.neighbour_offsets()
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            offsets, mm.next_state, step_cost, mm.last_direction, h, goal_flat, goal_dir_arg,
+            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
+            h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
             ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
@@ -458,11 +474,11 @@ def _run(
         )
     assert status == STATUS_FOUND
 
-    nodes = trace_path(ws.parent, int(ws.counters[C_GOAL]))
-    cells = grid.cell_of_flat(ws.block_cell[nodes // n_states])
-    path = grid_path_of(cells)
-    # cost split recomputed along the path from the model tables
-    _, kappa_sum = mm.run(path.directions, start_state)
+    # the cost split is recomputed along the path from the model tables
+    flat, directions, kappa_sum = trace_path(
+        ws.parent, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
+    )
+    path = grid_path_of(grid.cell_of_flat(flat), directions)
     cost_cells = w_n * len(path.directions)
     cost_curv = w_kappa * kappa_sum
     return SearchResult(

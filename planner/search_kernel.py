@@ -35,7 +35,6 @@ STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
 N_COUNTERS = 5
 
-
 @njit(cache=True, inline="always")
 def _before(f1, h1, f2, h2):
     return f1 < f2 or (f1 == f2 and h1 < h2)
@@ -90,12 +89,43 @@ def heap_pop(hk, hn, size):
 
 
 @njit(cache=True)
+def successor_tables(next_state, step_cost):
+    """The admissible steps of every automaton state, compacted in increasing direction order.
+
+    next_state (A, 6) int32 (-1 = inadmissible) and step_cost (A, 6) float64 -> ``count`` (A,)
+    int32 and, per state, its first ``count[a]`` entries of ``direction``, ``state`` (A, 6) int32
+    and ``cost`` (A, 6) float64. The kernel then loops over admissible steps only, in the same
+    order as over all six directions.
+    """
+    n = next_state.shape[0]
+    count = np.zeros(n, dtype=np.int32)
+    direction = np.zeros((n, 6), dtype=np.int32)
+    state = np.zeros((n, 6), dtype=np.int32)
+    cost = np.zeros((n, 6), dtype=np.float64)
+    for a in range(n):
+        for d in range(6):
+            if next_state[a, d] >= 0:
+                k = count[a]
+                direction[a, k] = d
+                state[a, k] = next_state[a, d]
+                cost[a, k] = step_cost[a, d]
+                count[a] = k + 1
+    return count, direction, state, cost
+
+
+@njit(cache=True)
 def astar_kernel(
     offsets,
-    next_state,
-    step_cost,
+    succ_count,
+    succ_direction,
+    succ_state,
+    succ_cost,
     last_direction,
     h,
+    bfs_queue,
+    bfs_todo,
+    bfs_state,
+    w_n,
     goal_flat,
     goal_direction,
     cell_block,
@@ -112,9 +142,11 @@ def astar_kernel(
 ):
     """Run A* until found, exhausted, ``budget`` more expansions, or an array is nearly full.
 
-    offsets (6,) int64 flat neighbour offsets; next_state (A, 6) int32; step_cost (A, 6) float64
-    = w_n + w_kappa * step_kappa; last_direction (A,) int32; h (P,) float64 heuristic per padded
-    cell, inf for cells that are not free or cannot reach the goal (so one array answers both);
+    offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
+    state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
+    int32; h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
+    reach the goal (so one array answers both), NaN where the lazy obstacle-aware BFS has not
+    been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
     goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
     parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
     heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
@@ -127,7 +159,7 @@ def astar_kernel(
     a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
     on straight runs, where f stays constant.
     """
-    n_states = next_state.shape[0]
+    n_states = last_direction.shape[0]
     heap_cap = hk.shape[0]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
@@ -164,14 +196,14 @@ def astar_kernel(
             break
         g_node = g[node]
         has_successor = False
-        for d in range(6):
-            a2 = next_state[a, d]
-            if a2 < 0:
-                continue
-            c2 = cell + offsets[d]
+        for k in range(succ_count[a]):
+            c2 = cell + offsets[succ_direction[a, k]]
             hv = h[c2]
+            if hv != hv:
+                hv = bfs_extend(h, bfs_queue, bfs_todo, offsets, bfs_state, w_n, c2)
             if hv == np.inf:
                 continue  # blocked, or no way on to the goal from there
+            a2 = succ_state[a, k]
             b2 = cell_block[c2]
             n2 = b2 * n_states + a2
             fl = FLAG_UNSEEN
@@ -182,7 +214,7 @@ def astar_kernel(
             has_successor = True
             if fl >= FLAG_CLOSED:
                 continue
-            g2 = g_node + step_cost[a, d]
+            g2 = g_node + succ_cost[a, k]
             if fl == FLAG_OPEN and g2 >= g[n2]:
                 continue
             if b2 < 0:  # first visit of this cell: hand out the next block
@@ -210,27 +242,76 @@ def astar_kernel(
     return status
 
 
+# The obstacle-aware heuristic is a unit-step hex BFS from the goal, run lazily: ``bfs_begin`` sets
+# h = NaN (not reached yet) on free cells and inf on the others, and ``bfs_extend`` continues the
+# BFS until the cell asked for is reached. The search only asks for the cells it touches, so on a
+# short query most of a large map is never visited; every value it reads is the full BFS value,
+# so the search is the same as with the whole array filled first. BFS state between calls:
+# ``state`` (4,) int64 = queue head, queue tail, end of the current layer, steps of the next layer.
+
+
 @njit(cache=True)
-def _bfs_into(out, queue, free, offsets, source):
-    """Unit-step hex BFS from ``source`` through free cells into ``out`` (float, inf where
-    unreachable; the source counts as reached even when not free). ``queue`` is scratch of at
-    least len(out) int64; on return ``queue[:n]`` holds the ``n`` reached cells, which is returned."""
-    out[:] = np.inf
-    out[source] = 0.0
+def bfs_begin(h, queue, todo, free, source, state):
+    """Start the BFS from ``source`` (reached even when not free): h (P,) float64 as above, todo
+    (P,) bool = free and not reached yet (one byte per neighbour test), queue (P,) int64."""
+    for c in range(h.shape[0]):
+        h[c] = np.nan if free[c] else np.inf
+    todo[:] = free
+    h[source] = 0.0
+    todo[source] = False
     queue[0] = source
-    head = 0
-    tail = 1
-    while head < tail:
+    state[0] = 0
+    state[1] = 1
+    state[2] = 1
+    state[3] = 1
+
+
+@njit(cache=True)
+def bfs_extend(h, queue, todo, offsets, state, step, target):
+    """Continue the BFS until ``h[target]`` is known (``target`` < 0: to the end); a cell reached
+    after k steps gets ``step * k``. Returns h[target], which is set to inf when the BFS ends
+    without reaching it (0.0 for target < 0)."""
+    head, tail, layer_end, steps = state[0], state[1], state[2], state[3]
+    value = step * float(steps)
+    o0, o1, o2, o3, o4, o5 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5]
+    while head < tail and (target < 0 or h[target] != h[target]):
+        if head == layer_end:  # the next BFS layer starts: its neighbours are one step further
+            layer_end = tail
+            steps += 1
+            value = step * float(steps)
         c = queue[head]
         head += 1
-        dc = out[c] + 1.0
-        for d in range(6):
-            c2 = c + offsets[d]
-            if free[c2] and out[c2] == np.inf:
-                out[c2] = dc
+        for o in (o0, o1, o2, o3, o4, o5):
+            c2 = c + o
+            if todo[c2]:
+                todo[c2] = False
+                h[c2] = value
                 queue[tail] = c2
                 tail += 1
-    return tail
+    state[0], state[1], state[2], state[3] = head, tail, layer_end, steps
+    if target < 0:
+        return 0.0
+    if h[target] != h[target]:  # the BFS is over: the goal cannot be reached from there
+        h[target] = np.inf
+    return h[target]
+
+
+@njit(cache=True)
+def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
+    """``w_n`` x unit-step hex BFS distance from the goal through free cells into out (P,); inf
+    where the goal is unreachable. ``queue`` (P,) int64 and ``todo`` (P,) bool are scratch.
+
+    This equals ``w_n`` x max(BFS distance, euclidean distance) (design.md section 4) value for
+    value: a path of k unit steps spans at most k, and the float euclidean distance of an offset
+    k steps along an axis rounds to exactly k (tests/planner/test_search_heuristics.py checks
+    both), so the maximum is always the BFS term.
+    """
+    state = np.empty(4, dtype=np.int64)
+    bfs_begin(out, queue, todo, free, goal_flat, state)
+    bfs_extend(out, queue, todo, offsets, state, w_n, -1)
+    for c in range(out.shape[0]):
+        if out[c] != out[c]:
+            out[c] = np.inf
 
 
 @njit(cache=True)
@@ -239,7 +320,7 @@ def bfs_steps(free, offsets, source):
     -1 where unreachable). The source itself counts as reachable even when not free."""
     n = free.shape[0]
     out = np.empty(n, dtype=np.float64)
-    _bfs_into(out, np.empty(n, dtype=np.int64), free, offsets, source)
+    fill_obstacle_aware(out, np.empty(n, dtype=np.int64), np.empty(n, dtype=np.bool_), free, offsets, source, 1.0)
     dist = np.full(n, -1, dtype=np.int32)
     for c in range(n):
         if out[c] != np.inf:
@@ -279,17 +360,6 @@ def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
 
 
 @njit(cache=True)
-def fill_obstacle_aware(out, queue, free, offsets, goal_flat, width, q0, r0, goal_q, goal_r, w_n):
-    """``w_n`` x max(unit-step hex BFS distance from the goal through free cells, euclidean) into
-    out; inf where the goal is unreachable. ``queue`` is scratch of at least len(out) int64."""
-    pw = width + 2
-    tail = _bfs_into(out, queue, free, offsets, goal_flat)
-    for k in range(tail):
-        c = queue[k]
-        out[c] = w_n * max(out[c], _euclid(c, pw, q0, r0, goal_q, goal_r))
-
-
-@njit(cache=True)
 def release(cell_block, block_cell, flags, n_blocks, n_states):
     """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
     for b in range(n_blocks):
@@ -298,16 +368,30 @@ def release(cell_block, block_cell, flags, n_blocks, n_states):
 
 
 @njit(cache=True)
-def trace_path(parent, goal_node):
-    """Pool indices from the start to ``goal_node`` following parent pointers (int64 array)."""
+def trace_path(parent, goal_node, block_cell, n_states, offsets, step_kappa):
+    """The path to ``goal_node`` following parent pointers: (flat cells (N+1,) int64 from the
+    start, step directions (N,) int64, sum of step_kappa along it, added from the start like
+    MotionModel.run)."""
     length = 1
     s = goal_node
     while parent[s] >= 0:
         s = parent[s]
         length += 1
-    out = np.empty(length, dtype=np.int64)
+    nodes = np.empty(length, dtype=np.int64)
     s = goal_node
     for i in range(length - 1, -1, -1):
-        out[i] = s
+        nodes[i] = s
         s = parent[s]
-    return out
+    flat = np.empty(length, dtype=np.int64)
+    for i in range(length):
+        flat[i] = block_cell[nodes[i] // n_states]
+    directions = np.empty(length - 1, dtype=np.int64)
+    kappa = 0.0
+    for i in range(length - 1):
+        step = flat[i + 1] - flat[i]
+        d = 0
+        while offsets[d] != step:
+            d += 1
+        directions[i] = d
+        kappa += step_kappa[nodes[i] % n_states, d]
+    return flat, directions, kappa
