@@ -38,6 +38,7 @@ def _encode(table: WindowTable) -> str:
             "windows": [[list(w), c] for w, c in table.windows.items()],
             "strict": [list(w) for w in sorted(table.strict)],
             "goal": table.goal,
+            "start": table.start,
         }
     )
 
@@ -53,6 +54,7 @@ def _decode(text: str, rho: float) -> WindowTable | None:
             {tuple(int(t) for t in w): float(c) for w, c in d["windows"]},
             frozenset(tuple(int(t) for t in w) for w in d["strict"]),
             str(d["goal"]),
+            start=str(d["start"]),
             closed=d["closed"],
         )
     except (ValueError, KeyError, TypeError):

@@ -24,11 +24,11 @@ from .motion_model import MotionModel, c3_model, minimise, window_model
 from .primitive_costs import C3_RATIO
 from .windows import (
     DERIVATION_VERSION,
-    GOALS,
     MAX_WINDOW_CELLS,
     MIN_WINDOW_CELLS,
     PERIOD3_RATIO,
     PERIOD3_WINDOW_CELLS,
+    RULE_MODES,
     WindowDerivationError,
     WindowTable,
     _Deriver,
@@ -141,8 +141,10 @@ def can_turn(model: MotionModel) -> bool:
 def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW_CELLS) -> WindowTable:
     """The derived rule at rho: for the given ``n``, or the smallest n in
     [MIN_WINDOW_CELLS (PERIOD3_WINDOW_CELLS when rho > PERIOD3_RATIO), max_cells] whose rule can turn (:func:`can_turn`) and is closed (every
-    (n+1)-cell candidate feasible); when none is closed, the largest n that can turn. The window
-    goal is ``exit``, or ``exit_or_undo`` when no ``exit`` rule can turn (planner.windows.GOALS).
+    (n+1)-cell candidate feasible); when none is closed, the largest n that can turn. The
+    feasibility test is the first of planner.windows.RULE_MODES (goal, start) that gives a rule
+    that can turn: ``exit`` from the centre, else ``exit_or_undo``, else ``exit_or_undo`` with
+    ``offset`` starts.
 
     Raises WindowDerivationError when no n up to ``max_cells`` gives a rule that can turn (rho too
     large for this derivation) and ValueError for a bad rho or n.
@@ -151,16 +153,16 @@ def derive_rule(rho: float, n: int | None = None, *, max_cells: int = MAX_WINDOW
     t0 = time.perf_counter()
     if n is not None:
         k = check_n(n)
-        for goal in GOALS:
-            tab = _Deriver(r, goal).table(k, t0)
+        for goal, start in RULE_MODES:
+            tab = _Deriver(r, goal, start).table(k, t0)
             if can_turn(table_model(tab)):
                 return tab
         raise WindowDerivationError(
             f"at r_min/r_c = {r:g} the derived {k}-cell windows admit no turn (only straight paths)", r, k
         )
     first = PERIOD3_WINDOW_CELLS if r > PERIOD3_RATIO else MIN_WINDOW_CELLS
-    for goal in GOALS:
-        der = _Deriver(r, goal)
+    for goal, start in RULE_MODES:
+        der = _Deriver(r, goal, start)
         best = None
         for k in range(min(first, max_cells), max_cells + 1):
             tab = der.table(k, t0)
@@ -184,7 +186,13 @@ def shipped_table(rho: float) -> WindowTable | None:
     for (r, n, version), data in SHIPPED_TABLES.items():
         if version == DERIVATION_VERSION and abs(r - rho) <= 1e-9 * max(1.0, rho):
             return WindowTable(
-                r, n, dict(data["windows"]), frozenset(data["strict"]), data["goal"], closed=data["closed"]
+                r,
+                n,
+                dict(data["windows"]),
+                frozenset(data["strict"]),
+                data["goal"],
+                start=data["start"],
+                closed=data["closed"],
             )
     return None
 

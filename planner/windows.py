@@ -25,6 +25,18 @@ infeasible for every rho >= 1.4 R (ribbon-and-primitives.md 3.4), so they never 
 The cost of a window is the length-weighted median of |kappa| x r_min of its witness inside its
 own cells (the paper's primitive cost measure, as in planner.primitive_costs).
 
+For rho >= 12 even ``exit_or_undo`` from the centre admits no rule that turns: a window that
+turns at once (first turn t1 != 0, cells c0 -> c1 -> c2 round a corner) is crossed by a vehicle
+heading anywhere between the two step directions, up to 60 deg off the first step (a line at
+45 deg steps d0, d1, d1, d0, ...), and such a vehicle crosses c0 off its centre, on the side away
+from the turn. The ``offset`` start (:data:`STARTS`) admits that: after the centre poses, a window
+with t1 != 0 also tries start points on c0's chord perpendicular to the first step,
+:data:`START_LATERAL_OFFSETS` apothems away from the turn's side, heading 0 ..
+:data:`OFFSET_HEADING_BAND` (50 deg) towards the turn. A window with t1 = 0 keeps the centre
+poses: c0, c1, c2 in a row bound the heading to about 30 deg, which the centre band covers.
+(Offset starts for every window, headings to both sides, admit too much: 64 % of searched paths
+certified at rho = 13 against 96 % with this rule.)
+
 ``n`` is chosen automatically by planner.derived_model.derive_rule (smallest n >= 5, or >= 8 when
 rho > 18/pi, see :data:`PERIOD3_RATIO`, whose rule lets a vehicle turn 60 deg and drive straight
 again and that is *closed*: every (n+1)-cell candidate is feasible, so the next longer window
@@ -47,8 +59,8 @@ from .primitive_costs import primitive_cells
 from .primitives import canonical
 from .smoothing import DPSettings, SmoothResult, smooth, weighted_median_abs_kappa
 
-#: Bump whenever the feasibility test or the cost changes: cached tables carry it.
-DERIVATION_VERSION = 1
+#: Bump whenever the feasibility test or the cost changes: cached tables carry it (2: ``offset`` starts).
+DERIVATION_VERSION = 2
 #: Smallest window length considered by the automatic choice (the paper's n).
 MIN_WINDOW_CELLS = 5
 #: A 60 deg turn every third step, sustained, is a circle of radius 3 * 2 r_c / (pi / 3) =
@@ -90,7 +102,45 @@ GOALS: tuple[str, ...] = ("exit", "exit_or_undo")
 #: Turns of the ``exit_or_undo`` derivation: no 120 deg turns (the undo edge would admit them).
 UNDO_TURNS: tuple[int, ...] = (-1, 0, 1)
 
+#: Window starts: ``centre`` = the first cell's centre with the headings of
+#: :data:`START_HEADING_OFFSETS` (every rho up to 11); ``offset`` = those, then off-centre starts
+#: (see the module doc), the fallback when no ``centre`` rule can turn.
+STARTS: tuple[str, ...] = ("centre", "offset")
+#: Lateral distances (apothems) of ``offset`` starts from the centre, along the chord: inside
+#: the hexagon's chord (half-length 2/sqrt(3) = 1.15) with room for the smoother's margin.
+START_LATERAL_OFFSETS: tuple[float, ...] = (0.4, 0.8)
+#: Largest heading offset (rad) of an ``offset`` start: 60 deg would be parallel to the next edge.
+OFFSET_HEADING_BAND = math.radians(50.0)
+#: (goal, start) pairs in the order planner.derived_model.derive_rule tries them: the first whose
+#: rule can turn wins, so every ratio keeps the most conservative test that works for it.
+RULE_MODES: tuple[tuple[str, str], ...] = (("exit", "centre"), ("exit_or_undo", "centre"), ("exit_or_undo", "offset"))
+
 Turns = tuple[int, ...]
+#: A window's start pose (x, y, yaw) in the frame of ``Layout(1.0)`` with the first cell at (0, 0).
+StartPose = tuple[float, float, float]
+
+
+#: The grid heading from the first cell's centre: a window feasible from it is ``strict``.
+GRID_HEADING_POSE: StartPose = (0.0, 0.0, 0.0)
+
+
+def start_poses(start: str, first_turn: int = 0) -> list[StartPose]:
+    """The start poses tried for a window (first step along +x, the direction 0 of
+    planner.primitive_costs.primitive_cells) whose first turn is ``first_turn``: the centre ones
+    of :data:`START_HEADING_OFFSETS` (grid heading first); then, for ``offset`` and a window that
+    turns at once, off-centre ones turned towards that turn by 0 .. :data:`OFFSET_HEADING_BAND`,
+    each at the :data:`START_LATERAL_OFFSETS` on the other side of the centre (module doc).
+    Raises ValueError for an unknown ``start``."""
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {STARTS}, got {start!r}")
+    poses = [(0.0, 0.0, yaw) for yaw in START_HEADING_OFFSETS]
+    if start == "offset" and first_turn != 0:
+        side = 1.0 if first_turn > 0 else -1.0
+        steps = round(OFFSET_HEADING_BAND / math.radians(10.0))
+        for k in range(steps + 1):
+            for lat in START_LATERAL_OFFSETS:
+                poses.append((0.0, -side * lat, side * k * OFFSET_HEADING_BAND / steps))
+    return poses
 
 
 class WindowDerivationError(PlannerError):
@@ -121,24 +171,29 @@ def exit_cells(turns: Iterable[int], undo: bool = False) -> np.ndarray:
     return np.concatenate([c, c[-1:] + step], axis=0)
 
 
-def witness(turns: Iterable[int], rho: float, goal: str = "exit") -> tuple[SmoothResult, float, np.ndarray]:
+def witness(
+    turns: Iterable[int], rho: float, goal: str = "exit", start: str = "centre"
+) -> tuple[SmoothResult, StartPose, np.ndarray]:
     """RibbonDP on the window (unit apothem, r_min = rho) with ``goal`` (see :data:`GOALS`), trying
-    the start headings of :data:`START_HEADING_OFFSETS` in order. Returns (result, start yaw in
-    rad, cells smoothed) of the first success, else of the last try; ``ok`` iff the window is
-    feasible (up to the discretisation). The path is in the frame of ``Layout(1.0)``."""
+    the start poses of ``start`` (:data:`STARTS`) in order. Returns (result, start pose (x, y, yaw)
+    in the frame of ``Layout(1.0)``, first cell at the origin, first step along +x; cells smoothed)
+    of the first success, else of the last try; ``ok`` iff the window is feasible (up to the
+    discretisation). Raises ValueError for an unknown goal or start."""
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
     t = tuple(int(v) for v in turns)
+    poses = start_poses(start, t[0] if t else 0)
     options = [exit_cells(t)]
     if goal == "exit_or_undo" and t and t[-1] != 0:
         options.append(exit_cells(t, undo=True))
-    res, yaw, cells = None, 0.0, options[0]
+    layout = Layout(1.0)
+    res, pose, cells = None, poses[0], options[0]
     for cells in options:
-        for yaw in START_HEADING_OFFSETS:
-            res = smooth(Layout(1.0), cells, float(rho), start_pose=(0.0, 0.0, yaw), passes=FEASIBILITY_PASSES)
+        for pose in poses:
+            res = smooth(layout, cells, float(rho), start_pose=pose, passes=FEASIBILITY_PASSES)
             if res.ok:
-                return res, yaw, cells
-    return res, yaw, cells
+                return res, pose, cells
+    return res, pose, cells
 
 
 def window_cost(res: SmoothResult, rho: float) -> float:
@@ -156,8 +211,10 @@ class WindowTable:
     positive) to its cost (median |kappa| x r_min, in [0, 1]); mirror images are admissible with
     the same cost. ``strict`` (a subset of the windows' keys) holds the windows that are feasible
     from the grid heading itself: the first window of a path that starts at a cell centre heading
-    along its first step must be one of them (planner.derived_model). ``closed`` says whether every (n+1)-cell candidate was feasible (None: not
-    checked). ``smoother_calls`` and ``time_s`` describe the derivation.
+    along its first step must be one of them (planner.derived_model). ``goal`` and ``start`` name
+    the feasibility test (:data:`GOALS`, :data:`STARTS`). ``closed`` says whether every (n+1)-cell
+    candidate was feasible (None: not checked). ``smoother_calls`` and ``time_s`` describe the
+    derivation.
     """
 
     rho: float
@@ -165,6 +222,7 @@ class WindowTable:
     windows: Mapping[Turns, float]
     strict: frozenset[Turns] = frozenset()
     goal: str = "exit"
+    start: str = "centre"
     version: int = DERIVATION_VERSION
     closed: bool | None = None
     smoother_calls: int = 0
@@ -182,6 +240,8 @@ class WindowTable:
                 raise ValueError(f"window {w} is not a canonical turn tuple of length {self.n - 2}")
         if self.goal not in GOALS:
             raise ValueError(f"goal must be one of {GOALS}, got {self.goal!r}")
+        if self.start not in STARTS:
+            raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
         if not set(self.strict) <= set(self.windows):
             raise ValueError("strict windows must be admissible windows")
         full = {w for w in self.windows} | {mirror(w) for w in self.windows}
@@ -255,11 +315,14 @@ def _candidates(prev: frozenset[Turns], turns: tuple[int, ...]) -> list[Turns]:
 class _Deriver:
     """Level-by-level derivation for one rho, memoising the feasibility of every window tried."""
 
-    def __init__(self, rho: float, goal: str = "exit") -> None:
+    def __init__(self, rho: float, goal: str = "exit", start: str = "centre") -> None:
         if goal not in GOALS:
             raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
+        if start not in STARTS:
+            raise ValueError(f"start must be one of {STARTS}, got {start!r}")
         self.rho = rho
         self.goal = goal
+        self.start = start
         self.first = FIRST_TURNS if goal == "exit" else tuple(t for t in UNDO_TURNS if t >= 0)
         self.extend = EXTEND_TURNS if goal == "exit" else UNDO_TURNS
         self.calls = 0
@@ -270,10 +333,10 @@ class _Deriver:
         out = {}
         for w in cands:
             self.calls += 1
-            res, yaw, _ = witness(w, self.rho, self.goal)
+            res, pose, _ = witness(w, self.rho, self.goal, self.start)
             if res.ok:
                 out[w] = window_cost(res, self.rho)
-                if yaw == 0.0:
+                if pose == GRID_HEADING_POSE:
                     self.strict.add(w)
         return out
 
@@ -283,7 +346,15 @@ class _Deriver:
         closed = self.is_closed(n - 2)
         strict = frozenset(w for w in windows if w in self.strict)
         return WindowTable(
-            self.rho, n, windows, strict, self.goal, closed=closed, smoother_calls=self.calls, time_s=time.perf_counter() - t0
+            self.rho,
+            n,
+            windows,
+            strict,
+            self.goal,
+            start=self.start,
+            closed=closed,
+            smoother_calls=self.calls,
+            time_s=time.perf_counter() - t0,
         )
 
     @staticmethod
@@ -313,13 +384,13 @@ def check_n(n: object) -> int:
     return int(n)
 
 
-def derive_windows(rho: float, n: int, goal: str = "exit") -> WindowTable:
+def derive_windows(rho: float, n: int, goal: str = "exit", start: str = "centre") -> WindowTable:
     """Derive the admissible windows of ``n`` cells (n >= 3) at rho = r_min / r_c (r_c = apothem)
-    for a window ``goal`` (:data:`GOALS`).
+    for a window ``goal`` (:data:`GOALS`) and ``start`` (:data:`STARTS`).
 
     Returns a WindowTable (costs from the witnesses; ``closed`` from the (n+1)-cell level).
-    Raises ValueError for a bad rho, n or goal.
+    Raises ValueError for a bad rho, n, goal or start.
     """
     r = _check_rho(rho)
     k = check_n(n)
-    return _Deriver(r, goal).table(k, time.perf_counter())
+    return _Deriver(r, goal, start).table(k, time.perf_counter())

@@ -42,7 +42,7 @@ from planner.windows import WindowDerivationError  # noqa: E402
 
 R_MIN = 5.0
 FOOTPRINT = 1.0
-RHOS = (3.329, 5.0, 7.0, 10.0)
+RHOS = (3.329, 5.0, 7.0, 10.0, 11.0, 13.0, 15.0)
 MAPS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "maps"
 
 
@@ -220,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instances", type=int, default=6, help="stalls / forests / pairs per real map")
     ap.add_argument("--timeout", type=float, default=5.0, help="search budget per plan (s)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rho", type=float, nargs="+", default=list(RHOS), help="ratios r_min / r_c to run")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     # (scenario maps, grid rotation): the parking grid is turned so that a hex axis runs along the
@@ -239,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, (maps, rotation) in scenarios.items():
         base = None
-        for rho in RHOS:
+        for rho in args.rho:
             try:
                 model = auto_model(rho).name
             except WindowDerivationError as exc:

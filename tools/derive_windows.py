@@ -38,25 +38,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write", action="store_true", help="regenerate planner/derived_tables.py")
     args = ap.parse_args(argv)
     tables = {}
-    print("| rho | n | goal | windows | closed | smoother calls | derive s | states | minimised |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| rho | n | goal | start | windows | closed | smoother calls | derive s | states | minimised |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         t0 = time.perf_counter()
         try:
             tab = derive_rule(rho, args.n)
         except WindowDerivationError as exc:
-            print(f"| {rho:g} | - | impossible: {exc} | | | {time.perf_counter() - t0:.2f} | | |")
+            print(f"| {rho:g} | - | impossible: {exc} | | | | | {time.perf_counter() - t0:.2f} | | |")
             continue
         dt = time.perf_counter() - t0
         full, small = table_model(tab, minimal=False), table_model(tab)
         print(
-            f"| {rho:g} | {tab.n} | {tab.goal} | {tab.n_windows} | {tab.closed} | {tab.smoother_calls} | {dt:.2f} | "
+            f"| {rho:g} | {tab.n} | {tab.goal} | {tab.start} | {tab.n_windows} | {tab.closed} | {tab.smoother_calls} | {dt:.2f} | "
             f"{full.n_states} | {small.n_states} |"
         )
         tables[(float(rho), tab.n, DERIVATION_VERSION)] = {
             "windows": {w: round(c, 6) for w, c in tab.windows.items()},
             "strict": sorted(tab.strict),
             "goal": tab.goal,
+            "start": tab.start,
             "closed": tab.closed,
         }
     if args.write:

@@ -9,6 +9,7 @@ import tomllib
 import pytest
 
 from pipeline.config import (
+    MODEL_LIMITS,
     Config,
     ConfigError,
     GridConfig,
@@ -19,6 +20,7 @@ from pipeline.config import (
     load_config,
     parse_override,
 )
+from planner.derived_model import AUTO_RATIO_LIMIT
 
 
 def test_defaults_are_design_section_6():
@@ -116,11 +118,14 @@ def test_ratio_limit_is_the_c3_bound_and_names_grid_r_c():
 
 
 def test_auto_model_allows_finer_cells_up_to_the_derived_limit():
-    # r_min 5 m: the derived windows serve r_min / r_c up to 10 (finer cells, issue 10)
+    # r_min 5 m: the derived windows serve r_min / r_c up to 15 (finer cells, issue 10), the
+    # largest shipped table
+    assert MODEL_LIMITS["auto"] == AUTO_RATIO_LIMIT == 15.0
     assert Config().with_overrides(["planner.model=auto", "grid.r_c=0.5"]).r_c == 0.5
+    assert Config().with_overrides(["planner.model=auto", f"grid.r_c={5 / 15!r}"]).r_c == 5 / 15
     with pytest.raises(ConfigError, match="grid.r_c") as info:
-        Config().with_overrides(["planner.model=auto", "grid.r_c=0.45"])
-    assert "auto model's limit 10" in str(info.value)
+        Config().with_overrides(["planner.model=auto", "grid.r_c=0.3"])
+    assert "auto model's limit 15" in str(info.value)
 
 
 def test_python_construction_is_validated_too():

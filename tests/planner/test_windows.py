@@ -11,6 +11,7 @@ import pytest
 from hexgrid import CellState, HexGrid, Layout
 from planner import Status, certify, plan, search
 from planner.derived_model import (
+    AUTO_RATIO_LIMIT,
     auto_model,
     can_turn,
     derive_rule,
@@ -22,6 +23,8 @@ from planner.motion_model import c3_model, minimise
 from planner.primitives import ADMISSIBLE_TRIPLES, canonical
 from planner.windows import (
     DERIVATION_VERSION,
+    GRID_HEADING_POSE,
+    OFFSET_HEADING_BAND,
     PERIOD3_RATIO,
     START_HEADING_OFFSETS,
     WindowDerivationError,
@@ -29,6 +32,7 @@ from planner.windows import (
     derive_windows,
     exit_cells,
     mirror,
+    start_poses,
     witness,
 )
 
@@ -70,8 +74,8 @@ def test_forbidden_pair_windows_are_infeasible_at_the_paper_ratio():
     for w in [(1, 1), (2,), (0, 2)]:
         assert not witness(w, C3)[0].ok, w
     # ID 9 is feasible with the grid heading (exit limit 37/11 R = 3.88 A)
-    res, yaw, _ = witness((1, 0, 1), C3)
-    assert res.ok and yaw == 0.0
+    res, pose, _ = witness((1, 0, 1), C3)
+    assert res.ok and pose == GRID_HEADING_POSE
 
 
 @pytest.mark.parametrize("n", [5, 6])
@@ -95,27 +99,56 @@ def test_sub_windows_of_admissible_windows_are_admissible():
         assert w[1:] in shorter and w[:-1] in shorter
 
 
-@pytest.mark.parametrize("rho, n, goal", [(C3, 5, "exit"), (5.0, 5, "exit"), (8.0, 6, "exit"), (10.0, 6, "exit_or_undo")])
-def test_every_witness_is_certified(rho, n, goal):
-    tab = derive_windows(rho, n, goal)
-    assert tab.windows and tab.goal == goal
+@pytest.mark.parametrize(
+    "rho, n, goal, start",
+    [(C3, 5, "exit", "centre"), (5.0, 5, "exit", "centre"), (8.0, 6, "exit", "centre"),
+     (10.0, 6, "exit_or_undo", "centre"), (13.0, 6, "exit_or_undo", "offset")],
+)  # fmt: skip
+def test_every_witness_is_certified(rho, n, goal, start):
+    tab = derive_windows(rho, n, goal, start)
+    assert tab.windows and tab.goal == goal and tab.start == start
     layout = Layout(1.0)
+    offset_used = False
     for w in tab.windows:
-        res, yaw, cells = witness(w, rho, goal)
+        res, pose, cells = witness(w, rho, goal, start)
         assert res.ok
-        assert yaw in START_HEADING_OFFSETS and abs(yaw) <= math.radians(30) + 1e-12
-        assert (yaw == 0.0) == (w in tab.strict)
+        assert pose in start_poses(start, w[0])
+        assert (pose == GRID_HEADING_POSE) == (w in tab.strict)
+        if pose[:2] != (0.0, 0.0):
+            # an off-centre start only for a window that turns at once, turned towards that turn
+            offset_used = True
+            assert start == "offset" and w[0] == 1
+            assert pose[1] < 0 and 0.0 <= pose[2] <= OFFSET_HEADING_BAND + 1e-12
+        else:
+            assert abs(pose[2]) <= math.radians(30) + 1e-12
         straight = exit_cells(w)
         if goal == "exit":
             assert np.array_equal(cells, straight)
         else:
             assert np.array_equal(cells, straight) or np.array_equal(cells, exit_cells(w, undo=True))
         assert np.array_equal(cells[:-1], straight[:-1])
-        cert = certify(res.path, layout, cells, rho, start_pose=(0.0, 0.0, yaw))
+        cert = certify(res.path, layout, cells, rho, start_pose=pose)
         assert cert.ok, (w, cert.reasons)
         # the witness really leaves the window: it ends in the continuation cell
         end = np.array([[res.path.x[-1], res.path.y[-1]]])
         assert tuple(layout.world_to_cell(end)[0]) == tuple(cells[-1])
+    assert offset_used == (start == "offset")
+
+
+def test_offset_starts_let_a_fine_rule_finish_a_turn():
+    # at rho = 13 the end of a gentle 60 deg turn, (1, 0, 0): the last step in the old direction,
+    # then straight on in the new one, is infeasible from the first cell's centre (the vehicle
+    # would have to turn 60 deg within 2.5 cells) but feasible from the right of the centre with
+    # the heading already turned left, which is how a vehicle finishing the turn crosses that cell
+    assert not witness((1, 0, 0), 13.0, "exit_or_undo", "centre")[0].ok
+    res, pose, _ = witness((1, 0, 0), 13.0, "exit_or_undo", "offset")
+    assert res.ok and pose[1] < 0 < pose[2]
+    # a window that starts straight gets no offset poses: c0, c1, c2 in a row bound the heading
+    assert start_poses("offset", 0) == start_poses("centre", 0) == start_poses("centre", 1)
+    assert len(start_poses("offset", -1)) > len(start_poses("centre"))
+    assert all(y > 0 and yaw <= 0 for _, y, yaw in start_poses("offset", -1)[len(START_HEADING_OFFSETS) :])
+    with pytest.raises(ValueError):
+        start_poses("everywhere")
 
 
 def test_exit_cells_undo_the_last_turn():
@@ -125,18 +158,53 @@ def test_exit_cells_undo_the_last_turn():
     assert np.array_equal(exit_cells((1, 0), undo=True), exit_cells((1, 0)))
     with pytest.raises(ValueError):
         witness((0, 0), 5.0, "centre")
+    with pytest.raises(ValueError):
+        witness((0, 0), 5.0, "exit", "anywhere")
+
+
+def _matches_shipped(fresh: WindowTable, data: dict) -> None:
+    assert (fresh.goal, fresh.start, fresh.closed) == (data["goal"], data["start"], data["closed"])
+    assert set(fresh.windows) == set(data["windows"])
+    assert fresh.strict == frozenset(data["strict"])
+    for w, c in data["windows"].items():
+        assert fresh.windows[w] == pytest.approx(c, abs=1e-6)
 
 
 def test_shipped_tables_match_a_fresh_derivation():
     for (rho, n, version), data in SHIPPED_TABLES.items():
         assert version == DERIVATION_VERSION
         if n > 5:
-            continue  # the long ones take seconds each; tools/derive_windows.py regenerates them
-        fresh = derive_windows(rho, n, data["goal"])
-        assert set(fresh.windows) == set(data["windows"])
-        assert fresh.strict == frozenset(data["strict"])
-        for w, c in data["windows"].items():
-            assert fresh.windows[w] == pytest.approx(c, abs=1e-6)
+            continue  # the long ones take seconds each: two of them below
+        _matches_shipped(derive_windows(rho, n, data["goal"], data["start"]), data)
+
+
+@pytest.mark.parametrize("rho", [11.0, 13.0])
+def test_derive_rule_reproduces_the_shipped_fine_tables(rho):
+    # the whole automatic choice (modes tried in order, n) lands on the shipped rule: centre starts
+    # still work at 11, offset starts are needed from 12 on
+    ((key, data),) = [(k, v) for k, v in SHIPPED_TABLES.items() if k[0] == rho]
+    fresh = derive_rule(rho)
+    assert fresh.key == key
+    _matches_shipped(fresh, data)
+
+
+# (rho: windows with mirrors, automaton states before / after minimisation) of the shipped tables,
+# as docs/benchmarks.md quotes them
+SHIPPED_COUNTS = {
+    5.0: (15, 97, 67), 6.0: (327, 2341, 1465), 7.0: (127, 991, 655), 8.0: (59, 583, 319),
+    9.0: (79, 643, 379), 10.0: (123, 1129, 637), 11.0: (123, 1129, 613),
+    13.0: (71, 619, 319), 15.0: (123, 1081, 601),
+}  # fmt: skip
+
+
+def test_shipped_table_state_counts():
+    assert sorted(SHIPPED_COUNTS) == sorted(k[0] for k in SHIPPED_TABLES)
+    for rho, (windows, full, small) in SHIPPED_COUNTS.items():
+        tab = shipped_table(rho)
+        assert tab.n_windows == windows
+        assert table_model(tab, minimal=False).n_states == full
+        m = table_model(tab)
+        assert m.n_states == small and can_turn(m)
 
 
 def _random_directions(rng, count):
@@ -217,9 +285,13 @@ def test_auto_model_selection():
     m10 = auto_model(10.0)
     assert m10.name == "derived(rho=10,n=9)" and can_turn(m10)
     assert shipped_table(10.0).goal == "exit_or_undo" and shipped_table(8.0).goal == "exit"
+    assert shipped_table(11.0).start == "centre" and shipped_table(13.0).start == "offset"
+    m15 = auto_model(15.0)
+    assert m15.name == "derived(rho=15,n=9)" and can_turn(m15)
+    assert AUTO_RATIO_LIMIT == 15.0 == max(k[0] for k in SHIPPED_TABLES)
     with pytest.raises(WindowDerivationError) as info:
-        auto_model(12.0)
-    assert info.value.rho == 12.0
+        auto_model(25.0)
+    assert info.value.rho == 25.0 and "too large" in str(info.value)
     for bad in (0.0, -1.0, math.nan, math.inf, "5", True):
         with pytest.raises(ValueError):
             auto_model(bad)
@@ -244,7 +316,7 @@ def test_plan_with_auto_model_on_fine_cells():
     assert res.status is Status.OK and res.certificate.ok
     assert res.search.model == "derived(rho=5,n=5)"
     assert plan(g, (3, 20), (35, 5), r_min=1.5, model="auto").search.model == "c3"
-    bad = plan(g, (3, 20), (35, 5), r_min=6.0, model="auto")  # rho = 12
+    bad = plan(g, (3, 20), (35, 5), r_min=12.5, model="auto")  # rho = 25
     assert bad.status is Status.INVALID_INPUT and "too large" in bad.message
 
 
@@ -255,7 +327,7 @@ def test_derive_rule_choice_of_n():
     assert PERIOD3_RATIO == pytest.approx(5.7296, abs=1e-4)
     assert shipped_table(6.0).n >= 8 and shipped_table(7.0).n >= 8
     with pytest.raises(WindowDerivationError):
-        derive_rule(12.0, 6)  # too fine: no window with a turn survives
+        derive_rule(25.0, 6)  # too fine: no window with a turn survives
     with pytest.raises(ValueError):
         derive_rule(5.0, 2)
 
