@@ -1,23 +1,32 @@
 """Scenario benchmark for finer cells: a 5 m-radius car (1 m footprint radius) at rho = r_min / r_c
-= 3.329 (the paper's c3 model, the baseline), 5, 7 and 10 (derived window rules, model "auto").
+= 3.329 (the paper's c3 model, the baseline), 5, 7, 10, 11, 13 and 15 (derived window rules, model
+"auto"), with an independent forward-drivability reference (OMPL) and a per-instance diagnosis.
 
-    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5]
+    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5] [--rho ...] [--detail 13]
 
 Scenarios (occupancy rasters, 0.1 m pixels unless the map says otherwise):
-(a) parking lot: stalls 3.6 m wide (1.6 m free after the 1 m inflation), 6 m deep, off an aisle;
-    the car starts in the aisle heading east, the goal is 4 m inside a stall (one instance per stall);
+(a) parking lot: stalls 3.6 m wide between 0.3 m dividers (1.6 m free after the 1 m inflation),
+    6 m deep, off an aisle; the car starts in the aisle heading east, the goal is 4 m inside a
+    stall (one instance per stall);
 (b) L-shaped corridor 4 m wide (2 m free after inflation), start heading along the first leg;
 (c) random forest of 0.2 m posts at least 4.5 m apart, 40 x 40 m, start heading east;
 (d) the real maps hybrid_astar_20220630 and hybrid_astar_parking_lot (../shared/data/maps), random
     free start (heading free) and goal at least 15 m apart.
-"reachable" counts the instances the unconstrained search (any adjacent step) connects on the
-same grid: an upper bound of what any curvature rule can solve at that cell size.
+Goal headings are free. "drivable" counts the instances for which OMPL's BIT* in a forward-only
+Dubins space (turning radius 5 m, the centre restricted to pixels at least the footprint radius
+from every obstacle pixel square; start yaw as given or any of 12, goal yaw any of 12) finds a
+path within ``--ompl-budget`` seconds: the reference for "a 5 m-radius car can physically drive
+it". "reachable" counts the instances the unconstrained search (any adjacent step) connects on
+the same hex grid: an upper bound of what any curvature rule can solve at that cell size.
 Hex cells are conservatively free: every sample of the hexagon (centre, corners, edge midpoints)
 is at least the footprint radius from the nearest occupied (or unknown) pixel square. Start and
 goal are snapped to the nearest free cell within 1 m (the start keeps its yaw); an endpoint with
-no free cell that close counts as a failure (FAR_ENDPOINT). This script does
-its own inflation with a distance transform because hexgrid.inflate is not on this branch.
-Every OK plan is certified (planner.certify, including 1 m clearance to the raw obstacles).
+no free cell that close counts as a failure (FAR_ENDPOINT). Every OK plan is certified
+(planner.certify, including 1 m clearance to the raw obstacles).
+
+``--detail RHO`` then diagnoses every instance that RHO does not solve: solved at one of the finer
+``--finer`` ratios ("(iii) cells too coarse"), else not drivable per OMPL ("(i) not drivable
+forward"), else solved with the start heading left free ("(ii) start pose"), else "unresolved".
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ from hexgrid import CellState, HexGrid, Layout  # noqa: E402
 from planner import Pose, Status, plan, search  # noqa: E402
 from planner.derived_model import auto_model  # noqa: E402
 from planner.windows import WindowDerivationError  # noqa: E402
+from tools.bench.scenarios import MapRaster  # noqa: E402
 
 R_MIN = 5.0
 FOOTPRINT = 1.0
@@ -53,7 +63,9 @@ class RasterMap:
         self.occ = occupied
         self.res = float(resolution)
         self.origin = np.asarray(origin, dtype=float)
-        self.dist = ndimage.distance_transform_edt(~occupied) * self.res  # m to the nearest occupied pixel centre
+        # m to the nearest occupied pixel centre; outside the raster counts as occupied (a real map's
+        # border is unknown space), as in tools.bench's MapRaster
+        self.dist = ndimage.distance_transform_edt(~np.pad(occupied, 1, constant_values=True))[1:-1, 1:-1] * self.res
 
     @property
     def size(self) -> tuple[float, float]:
@@ -118,8 +130,10 @@ def parking_lot(n_stalls: int) -> tuple[RasterMap, list]:
     return RasterMap(occ, res), [(start, g) for g in goals]
 
 
-def l_corridor() -> tuple[RasterMap, list]:
-    res, width = 0.1, 4.0
+def l_corridor(width: float = 4.0) -> tuple[RasterMap, list]:
+    """An L of two corridors ``width`` (m) wide meeting at a 90 deg corner; start heading along
+    the first leg, goal near the end of the second."""
+    res = 0.1
     occ = np.ones((int(36 / res), int(40 / res)), bool)
     occ[int(2 / res) : int((2 + width) / res), int(0.3 / res) : int(34 / res)] = False
     occ[int(2 / res) : int(35.7 / res), int((34 - width) / res) : int(34 / res)] = False
@@ -184,35 +198,130 @@ def snap(grid: HexGrid, pose: Pose) -> tuple[int, int] | None:
     return (int(free[k, 0]), int(free[k, 1])) if d[k] <= 1.0 else None
 
 
-def run_scenario(maps: list[tuple[RasterMap, list]], rho: float, timeout: float, rotation: float) -> dict:
-    r_c = R_MIN / rho
-    out = {"n": 0, "ok": 0, "reachable": 0, "ms": [], "len": [], "kappa": [], "fail": {}}
+def ompl_drivable(m: RasterMap, start: Pose, goal: Pose, budget_s: float) -> bool:
+    """True when OMPL's BIT* finds a forward Dubins path (radius R_MIN) from ``start`` to ``goal``
+    whose centre stays on pixels (at most 0.1 m) at least FOOTPRINT from every obstacle pixel
+    square, the outside of the map counting as obstacle (start yaw
+    as given, else any of 12; goal yaw any of 12), stopping at the first solution. False after
+    ``budget_s`` without one: evidence, not proof, of an instance no forward car can drive."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    # on pixels of at most 0.1 m, so that the reference is not more conservative than the hex cells
+    factor = max(1, math.ceil(m.res / 0.1 - 1e-9))
+    raster = MapRaster(m.occ, m.res, tuple(m.origin)).upsampled(factor)
+    allowed, res = raster.allowed(FOOTPRINT), raster.resolution_m
+    h, w = allowed.shape
+    space = ob.DubinsStateSpace(R_MIN)
+    bounds = ob.RealVectorBounds(2)
+    for axis, (lo, size) in enumerate(zip(m.origin, m.size)):
+        bounds.setLow(axis, float(lo))
+        bounds.setHigh(axis, float(lo + size))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+
+    def valid(state) -> bool:
+        c = math.floor((state.getX() - m.origin[0]) / res)
+        r = math.floor((state.getY() - m.origin[1]) / res)
+        return 0 <= r < h and 0 <= c < w and bool(allowed[r, c])
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+    space.setup()
+    si.setStateValidityCheckingResolution(0.5 * res / space.getMaximumExtent())
+    yaws = [k * math.pi / 6 - math.pi for k in range(12)]
+    for yaw in [start.yaw] if start.yaw is not None else yaws:
+        st = space.allocState()
+        st.setX(start.x)
+        st.setY(start.y)
+        st.setYaw((yaw + math.pi) % (2 * math.pi) - math.pi)
+        ss.addStartState(st)
+    goals = ob.GoalStates(si)
+    for yaw in yaws:
+        g = space.allocState()
+        g.setX(goal.x)
+        g.setY(goal.y)
+        g.setYaw(yaw)
+        goals.addState(g)
+    ss.setGoal(goals)
+    objective = ob.PathLengthOptimizationObjective(si)
+    objective.setCostThreshold(ob.Cost(math.inf))  # any solution satisfies: stop at the first
+    ss.setOptimizationObjective(objective)
+    ss.setPlanner(og.BITstar(si))
+    return bool(ss.solve(budget_s)) and ss.haveExactSolutionPath()
+
+
+def plan_instance(grid: HexGrid, m: RasterMap, start: Pose, goal: Pose, model, timeout: float) -> tuple[str, dict]:
+    """Plan one instance on ``grid``: (status name or FAR_ENDPOINT, measures of an OK plan)."""
+    s, g = snap(grid, start), snap(grid, goal)
+    if s is None or g is None:
+        return "FAR_ENDPOINT", {}
+    reachable = search(grid, s, g, model="unconstrained", timeout_s=timeout).status is Status.OK
+    t0 = time.perf_counter()
+    res = plan(
+        grid, s, g, r_min=R_MIN, start_yaw=start.yaw, model=model, timeout_s=timeout, obstacles=m,
+        footprint_radius=FOOTPRINT,
+    )  # fmt: skip
+    out = {"reachable": reachable, "ms": (time.perf_counter() - t0) * 1e3}
+    if res.ok:
+        assert res.certificate.ok
+        out["len"] = float(res.smooth.s[-1])
+        out["kappa"] = float(np.abs(res.smooth.arcs[:, 3]).max()) * R_MIN
+    return res.status.name, out
+
+
+def run_scenario(maps: list[tuple[RasterMap, list]], rho: float, timeout: float, rotation: float) -> list[tuple[str, dict]]:
+    """(status, measures) of every instance of a scenario at rho (plan_instance)."""
     model = auto_model(rho)
+    out = []
     for m, pairs in maps:
-        grid = hex_grid(m, r_c, rotation)
-        for start, goal in pairs:
-            out["n"] += 1
-            s, g = snap(grid, start), snap(grid, goal)
-            if s is None or g is None:
-                out["fail"]["FAR_ENDPOINT"] = out["fail"].get("FAR_ENDPOINT", 0) + 1
-                continue
-            out["reachable"] += search(grid, s, g, model="unconstrained", timeout_s=timeout).status is Status.OK
-            t0 = time.perf_counter()
-            res = plan(
-                grid, s, g, r_min=R_MIN, start_yaw=start.yaw, model=model, timeout_s=timeout, obstacles=m,
-                footprint_radius=FOOTPRINT,
-            )  # fmt: skip
-            dt = (time.perf_counter() - t0) * 1e3
-            if not res.ok:
-                key = res.status.name
-                out["fail"][key] = out["fail"].get(key, 0) + 1
-            if res.ok:
-                assert res.certificate.ok
-                out["ok"] += 1
-                out["ms"].append(dt)
-                out["len"].append(float(res.smooth.s[-1]))
-                out["kappa"].append(float(np.abs(res.smooth.arcs[:, 3]).max()) * R_MIN)
+        grid = hex_grid(m, R_MIN / rho, rotation)
+        out += [plan_instance(grid, m, start, goal, model, timeout) for start, goal in pairs]
     return out
+
+
+def diagnose(maps, rotation: float, rho: float, runs: list, drivable: list[bool], finer: list[float], timeout: float) -> list:
+    """(instance number, category, evidence) of every instance not solved at rho (module doc):
+    every check runs, so that a hex plan found where OMPL found none shows up too."""
+    rows = []
+    k = 0
+    for m, pairs in maps:
+        for start, goal in pairs:
+            (status, _), drv = runs[k], drivable[k]
+            k += 1
+            if status == "OK":
+                continue
+            evidence = [f"{status} at rho {rho:g}", f"OMPL: {'path' if drv else 'no path'}"]
+            free_yaw = False
+            if start.yaw is not None:
+                grid = hex_grid(m, R_MIN / rho, rotation)
+                st, _ = plan_instance(grid, m, Pose(start.x, start.y), goal, auto_model(rho), timeout)
+                evidence.append(f"start heading free: {st}")
+                free_yaw = st == "OK"
+            solved_at = None
+            for r in finer:
+                try:
+                    model = auto_model(r)
+                except WindowDerivationError:
+                    evidence.append(f"rho {r:g}: no rule")
+                    continue
+                st, _ = plan_instance(hex_grid(m, R_MIN / r, rotation), m, start, goal, model, timeout)
+                evidence.append(f"rho {r:g}: {st}")
+                if st == "OK":
+                    solved_at = r
+                    break
+            if solved_at is not None:
+                cat = f"(iii) cells too coarse: solved at rho {solved_at:g}"
+            elif not drv:
+                cat = "(i) not drivable forward (OMPL finds no path)"
+            elif free_yaw:
+                cat = "(ii) start pose: solved with the start heading free"
+            else:
+                cat = "unresolved: drivable per OMPL, no ratio tried solves it"
+            rows.append((k, cat, evidence))
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -221,6 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=5.0, help="search budget per plan (s)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rho", type=float, nargs="+", default=list(RHOS), help="ratios r_min / r_c to run")
+    ap.add_argument("--ompl-budget", type=float, default=20.0, help="OMPL BIT* budget per instance (s)")
+    ap.add_argument("--detail", type=float, default=13.0, help="diagnose the instances this rho does not solve")
+    ap.add_argument("--finer", type=float, nargs="+", default=[15.0, 20.0], help="ratios tried by --detail")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     # (scenario maps, grid rotation): the parking grid is turned so that a hex axis runs along the
@@ -236,27 +348,50 @@ def main(argv: list[str] | None = None) -> int:
         if got is not None:
             scenarios[f"(d) {name}"] = ([got], 0.0)
     print(f"car r_min = {R_MIN} m, footprint radius {FOOTPRINT} m; baseline = rho 3.329 (paper's c3, r_c = 1.50 m)")
-    print("| scenario | rho | r_c m | model | solved | reachable | median plan ms | median length m | max abs(kappa) r_min | solved / baseline | failures |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    drivable = {
+        name: [ompl_drivable(m, start, goal, args.ompl_budget) for m, pairs in maps for start, goal in pairs]
+        for name, (maps, _) in scenarios.items()
+    }
+    print(
+        "| scenario | rho | r_c m | model | solved | drivable | solved / drivable | reachable | median plan ms | "
+        "median length m | max abs(kappa) r_min | solved / baseline | failures (drivable instances) |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    details = []
     for name, (maps, rotation) in scenarios.items():
         base = None
+        drv = drivable[name]
         for rho in args.rho:
             try:
                 model = auto_model(rho).name
             except WindowDerivationError as exc:
-                print(f"| {name} | {rho:g} | {R_MIN / rho:.3f} | impossible: {exc} | | | | | | | |")
+                print(f"| {name} | {rho:g} | {R_MIN / rho:.3f} | impossible: {exc} | | | | | | | | | |")
                 continue
-            r = run_scenario(maps, rho, args.timeout, rotation)
-            base = r["ok"] if base is None else base
-            med = lambda v: f"{statistics.median(v):.1f}" if v else "-"  # noqa: E731
-            ratio = f"{r['ok'] / base:.2f}" if base else ("-" if r["ok"] == 0 else "inf")
+            runs = run_scenario(maps, rho, args.timeout, rotation)
+            ok = [m for st, m in runs if st == "OK"]
+            base = len(ok) if base is None else base
+            fail: dict[str, int] = {}
+            for (st, _), d in zip(runs, drv):
+                if st != "OK" and d:
+                    fail[st] = fail.get(st, 0) + 1
+            med = lambda key: f"{statistics.median(m[key] for m in ok):.1f}" if ok else "-"  # noqa: E731
+            ratio = f"{len(ok) / base:.2f}" if base else ("-" if not ok else "inf")
+            solved_drv = sum(st == "OK" and d for (st, _), d in zip(runs, drv))
+            kappa = max((m["kappa"] for m in ok), default=float("nan"))
             print(
-                f"| {name} | {rho:g} | {R_MIN / rho:.3f} | {model} | {r['ok']}/{r['n']} | {r['reachable']} | {med(r['ms'])} | "
-                f"{med(r['len'])} | {max(r['kappa']) if r['kappa'] else float('nan'):.3f} | {ratio} | "
-                + ", ".join(f"{k} {v}" for k, v in sorted(r["fail"].items()))
-                + " |",
+                f"| {name} | {rho:g} | {R_MIN / rho:.3f} | {model} | {len(ok)}/{len(runs)} | {sum(drv)} | "
+                f"{solved_drv}/{sum(drv)} | {sum(m.get('reachable', False) for _, m in runs)} | {med('ms')} | "
+                f"{med('len')} | {kappa:.3f} | {ratio} | " + ", ".join(f"{k} {v}" for k, v in sorted(fail.items())) + " |",
                 flush=True,
             )
+            if rho == args.detail:
+                details += [(name, *row) for row in diagnose(maps, rotation, rho, runs, drv, args.finer, args.timeout)]
+    if args.detail is not None:
+        print(f"\nInstances not solved at rho = {args.detail:g}:\n")
+        print("| scenario | instance | category | evidence |")
+        print("| --- | --- | --- | --- |")
+        for name, k, cat, evidence in details:
+            print(f"| {name} | {k} | {cat} | {'; '.join(evidence)} |")
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pipeline.window_cache import cache_dir, cached_table
 from planner.derived_model import auto_model
+from planner.windows import DERIVATION_VERSION
 
 
 def test_round_trip_and_reuse(tmp_path, monkeypatch):
@@ -14,6 +15,25 @@ def test_round_trip_and_reuse(tmp_path, monkeypatch):
     monkeypatch.setattr("pipeline.window_cache.derive_rule", lambda *a, **k: (_ for _ in ()).throw(AssertionError))
     t2 = cached_table(5.5, 5, tmp_path)
     assert t2.windows == t1.windows and t2.strict == t1.strict and t2.n == t1.n and t2.closed == t1.closed
+    assert (t2.goal, t2.start) == (t1.goal, t1.start) == ("exit", "centre")
+
+
+def test_offset_rule_round_trip(tmp_path):
+    # above the centre regime the rule carries its offset start through the cache
+    t1 = cached_table(13.5, 6, tmp_path)
+    assert (t1.goal, t1.start) == ("exit_or_undo", "offset")
+    t2 = cached_table(13.5, 6, tmp_path)
+    assert (t2.goal, t2.start, t2.windows, t2.strict) == (t1.goal, t1.start, t1.windows, t1.strict)
+
+
+def test_file_of_an_older_derivation_is_re_derived(tmp_path):
+    t1 = cached_table(5.5, 5, tmp_path)
+    (f,) = tmp_path.iterdir()
+    current = f'"version": {DERIVATION_VERSION}'
+    assert current in f.read_text()
+    f.write_text(f.read_text().replace(current, f'"version": {DERIVATION_VERSION - 1}'))
+    assert cached_table(5.5, 5, tmp_path).windows == t1.windows
+    assert current in f.read_text()
 
 
 def test_corrupt_file_is_re_derived(tmp_path):
