@@ -35,7 +35,9 @@ with t1 != 0 also tries start points on c0's chord perpendicular to the first st
 :data:`OFFSET_HEADING_BAND` (50 deg) towards the turn. A window with t1 = 0 keeps the centre
 poses: c0, c1, c2 in a row bound the heading to about 30 deg, which the centre band covers.
 (Offset starts for every window, headings to both sides, admit too much: 64 % of searched paths
-certified at rho = 13 against 96 % with this rule.)
+certified at rho = 13 against 96 % with this rule.) Offset windows are judged with an r_min
+:data:`OFFSET_RATIO_MARGIN` (7.5 %) larger than the table's, which brings first-try certification
+to 98-100 % (:func:`feasibility_ratio`).
 
 ``n`` is chosen automatically by planner.derived_model.derive_rule (smallest n >= 5, or >= 8 when
 rho > 18/pi, see :data:`PERIOD3_RATIO`, whose rule lets a vehicle turn 60 deg and drive straight
@@ -111,6 +113,12 @@ STARTS: tuple[str, ...] = ("centre", "offset")
 START_LATERAL_OFFSETS: tuple[float, ...] = (0.4, 0.8)
 #: Largest heading offset (rad) of an ``offset`` start: 60 deg would be parallel to the next edge.
 OFFSET_HEADING_BAND = math.radians(50.0)
+#: ``offset`` windows are judged with r_min larger by this fraction. Overlapping windows with
+#: off-centre starts assume different poses in the cells they share; the curvature slack leaves
+#: the smoother room to reconcile them. Measured on 80 random maps per rho (first-try
+#: certification, without -> with the margin): rho 12: 78 % -> 98 %, 13: 96 % -> 100 %,
+#: 15: 89 % -> 99 %.
+OFFSET_RATIO_MARGIN = 0.075
 #: (goal, start) pairs in the order planner.derived_model.derive_rule tries them: the first whose
 #: rule can turn wins, so every ratio keeps the most conservative test that works for it.
 RULE_MODES: tuple[tuple[str, str], ...] = (("exit", "centre"), ("exit_or_undo", "centre"), ("exit_or_undo", "offset"))
@@ -312,6 +320,12 @@ def _candidates(prev: frozenset[Turns], turns: tuple[int, ...]) -> list[Turns]:
     return sorted(out)
 
 
+def feasibility_ratio(rho: float, start: str) -> float:
+    """The r_min / r_c at which windows with ``start`` are judged: rho, or rho x (1 +
+    :data:`OFFSET_RATIO_MARGIN`) for ``offset`` starts."""
+    return rho * (1.0 + OFFSET_RATIO_MARGIN) if start == "offset" else rho
+
+
 class _Deriver:
     """Level-by-level derivation for one rho, memoising the feasibility of every window tried."""
 
@@ -323,6 +337,7 @@ class _Deriver:
         self.rho = rho
         self.goal = goal
         self.start = start
+        self.judged_at = feasibility_ratio(rho, start)
         self.first = FIRST_TURNS if goal == "exit" else tuple(t for t in UNDO_TURNS if t >= 0)
         self.extend = EXTEND_TURNS if goal == "exit" else UNDO_TURNS
         self.calls = 0
@@ -333,9 +348,9 @@ class _Deriver:
         out = {}
         for w in cands:
             self.calls += 1
-            res, pose, _ = witness(w, self.rho, self.goal, self.start)
+            res, pose, _ = witness(w, self.judged_at, self.goal, self.start)
             if res.ok:
-                out[w] = window_cost(res, self.rho)
+                out[w] = window_cost(res, self.judged_at)
                 if pose == GRID_HEADING_POSE:
                     self.strict.add(w)
         return out

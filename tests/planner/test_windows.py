@@ -25,12 +25,14 @@ from planner.windows import (
     DERIVATION_VERSION,
     GRID_HEADING_POSE,
     OFFSET_HEADING_BAND,
+    OFFSET_RATIO_MARGIN,
     PERIOD3_RATIO,
     START_HEADING_OFFSETS,
     WindowDerivationError,
     WindowTable,
     derive_windows,
     exit_cells,
+    feasibility_ratio,
     mirror,
     start_poses,
     witness,
@@ -109,8 +111,10 @@ def test_every_witness_is_certified(rho, n, goal, start):
     assert tab.windows and tab.goal == goal and tab.start == start
     layout = Layout(1.0)
     offset_used = False
+    judged_at = feasibility_ratio(rho, start)
+    assert judged_at == (rho * (1 + OFFSET_RATIO_MARGIN) if start == "offset" else rho)
     for w in tab.windows:
-        res, pose, cells = witness(w, rho, goal, start)
+        res, pose, cells = witness(w, judged_at, goal, start)
         assert res.ok
         assert pose in start_poses(start, w[0])
         assert (pose == GRID_HEADING_POSE) == (w in tab.strict)
@@ -127,7 +131,7 @@ def test_every_witness_is_certified(rho, n, goal, start):
         else:
             assert np.array_equal(cells, straight) or np.array_equal(cells, exit_cells(w, undo=True))
         assert np.array_equal(cells[:-1], straight[:-1])
-        cert = certify(res.path, layout, cells, rho, start_pose=pose)
+        cert = certify(res.path, layout, cells, judged_at, start_pose=pose)
         assert cert.ok, (w, cert.reasons)
         # the witness really leaves the window: it ends in the continuation cell
         end = np.array([[res.path.x[-1], res.path.y[-1]]])
@@ -178,10 +182,10 @@ def test_shipped_tables_match_a_fresh_derivation():
         _matches_shipped(derive_windows(rho, n, data["goal"], data["start"]), data)
 
 
-@pytest.mark.parametrize("rho", [11.0, 13.0])
+@pytest.mark.parametrize("rho", [11.0, 12.0])
 def test_derive_rule_reproduces_the_shipped_fine_tables(rho):
     # the whole automatic choice (modes tried in order, n) lands on the shipped rule: centre starts
-    # still work at 11, offset starts are needed from 12 on
+    # still work at 11, offset starts (judged 7.5 % finer) are needed from 12 on
     ((key, data),) = [(k, v) for k, v in SHIPPED_TABLES.items() if k[0] == rho]
     fresh = derive_rule(rho)
     assert fresh.key == key
@@ -192,8 +196,8 @@ def test_derive_rule_reproduces_the_shipped_fine_tables(rho):
 # as docs/benchmarks.md quotes them
 SHIPPED_COUNTS = {
     5.0: (15, 97, 67), 6.0: (327, 2341, 1465), 7.0: (127, 991, 655), 8.0: (59, 583, 319),
-    9.0: (79, 643, 379), 10.0: (123, 1129, 637), 11.0: (123, 1129, 613),
-    13.0: (71, 619, 319), 15.0: (123, 1081, 601),
+    9.0: (79, 643, 379), 10.0: (123, 1129, 637), 11.0: (123, 1129, 613), 12.0: (71, 619, 367),
+    13.0: (71, 619, 367), 15.0: (67, 571, 283),
 }  # fmt: skip
 
 
@@ -287,7 +291,7 @@ def test_auto_model_selection():
     assert shipped_table(10.0).goal == "exit_or_undo" and shipped_table(8.0).goal == "exit"
     assert shipped_table(11.0).start == "centre" and shipped_table(13.0).start == "offset"
     m15 = auto_model(15.0)
-    assert m15.name == "derived(rho=15,n=9)" and can_turn(m15)
+    assert m15.name == "derived(rho=15,n=8)" and can_turn(m15)
     assert AUTO_RATIO_LIMIT == 15.0 == max(k[0] for k in SHIPPED_TABLES)
     with pytest.raises(WindowDerivationError) as info:
         auto_model(25.0)
