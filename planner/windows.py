@@ -37,7 +37,7 @@ poses: c0, c1, c2 in a row bound the heading to about 30 deg, which the centre b
 (Offset starts for every window, headings to both sides, admit too much: 64 % of searched paths
 certified at rho = 13 against 96 % with this rule.) Offset windows are judged with an r_min
 :data:`OFFSET_RATIO_MARGIN` (7.5 %) larger than the table's, which brings first-try certification
-to 98-100 % (:func:`feasibility_ratio`).
+from 80-97 % to 99.6-100 % (:func:`feasibility_ratio`).
 
 ``n`` is chosen automatically by planner.derived_model.derive_rule (smallest n >= 5, or >= 8 when
 rho > 18/pi, see :data:`PERIOD3_RATIO`, whose rule lets a vehicle turn 60 deg and drive straight
@@ -115,9 +115,9 @@ START_LATERAL_OFFSETS: tuple[float, ...] = (0.4, 0.8)
 OFFSET_HEADING_BAND = math.radians(50.0)
 #: ``offset`` windows are judged with r_min larger by this fraction. Overlapping windows with
 #: off-centre starts assume different poses in the cells they share; the curvature slack leaves
-#: the smoother room to reconcile them. Measured on 80 random maps per rho (first-try
-#: certification, without -> with the margin): rho 12: 78 % -> 98 %, 13: 96 % -> 100 %,
-#: 15: 89 % -> 99 %.
+#: the smoother room to reconcile them. First-try certification without -> with the margin
+#: (tools/feasibility_finer.py, 500 random maps; rho 15 without: 200): rho 12: 79.8 % -> 100 %,
+#: 13: 97.3 % -> 99.6 %, 15: 89.0 % -> 100 %, for 1-4 % fewer instances with a path.
 OFFSET_RATIO_MARGIN = 0.075
 #: (goal, start) pairs in the order planner.derived_model.derive_rule tries them: the first whose
 #: rule can turn wins, so every ratio keeps the most conservative test that works for it.

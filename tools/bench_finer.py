@@ -1,8 +1,8 @@
 """Scenario benchmark for finer cells: a 5 m-radius car (1 m footprint radius) at rho = r_min / r_c
-= 3.329 (the paper's c3 model, the baseline), 5, 7, 10, 11, 13 and 15 (derived window rules, model
+= 3.329 (the paper's c3 model, the baseline), 5, 7, 10, 11, 12, 13 and 15 (derived window rules, model
 "auto"), with an independent forward-drivability reference (OMPL) and a per-instance diagnosis.
 
-    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5] [--rho ...] [--detail 13]
+    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5] [--rho ...] [--detail 15]
 
 Scenarios (occupancy rasters, 0.1 m pixels unless the map says otherwise):
 (a) parking lot: stalls 3.6 m wide between 0.3 m dividers (1.6 m free after the 1 m inflation),
@@ -52,7 +52,7 @@ from tools.bench.scenarios import MapRaster  # noqa: E402
 
 R_MIN = 5.0
 FOOTPRINT = 1.0
-RHOS = (3.329, 5.0, 7.0, 10.0, 11.0, 13.0, 15.0)
+RHOS = (3.329, 5.0, 7.0, 10.0, 11.0, 12.0, 13.0, 15.0)
 MAPS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "maps"
 
 
@@ -331,9 +331,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rho", type=float, nargs="+", default=list(RHOS), help="ratios r_min / r_c to run")
     ap.add_argument("--ompl-budget", type=float, default=20.0, help="OMPL BIT* budget per instance (s)")
-    ap.add_argument("--detail", type=float, default=13.0, help="diagnose the instances this rho does not solve")
-    ap.add_argument("--finer", type=float, nargs="+", default=[15.0, 20.0], help="ratios tried by --detail")
+    ap.add_argument("--detail", type=float, default=None, help="diagnose the instances this rho does not solve (default: the largest --rho)")
+    ap.add_argument("--finer", type=float, nargs="+", default=[20.0], help="ratios tried by --detail")
     args = ap.parse_args(argv)
+    if args.detail is None:
+        args.detail = max(args.rho)
     rng = np.random.default_rng(args.seed)
     # (scenario maps, grid rotation): the parking grid is turned so that a hex axis runs along the
     # stalls (a vertical run of pointy-top cells is a zig-zag 1.5 cells wide, which a 1.6 m stall
@@ -386,12 +388,11 @@ def main(argv: list[str] | None = None) -> int:
             )
             if rho == args.detail:
                 details += [(name, *row) for row in diagnose(maps, rotation, rho, runs, drv, args.finer, args.timeout)]
-    if args.detail is not None:
-        print(f"\nInstances not solved at rho = {args.detail:g}:\n")
-        print("| scenario | instance | category | evidence |")
-        print("| --- | --- | --- | --- |")
-        for name, k, cat, evidence in details:
-            print(f"| {name} | {k} | {cat} | {'; '.join(evidence)} |")
+    print(f"\nInstances not solved at rho = {args.detail:g}:\n")
+    print("| scenario | instance | category | evidence |")
+    print("| --- | --- | --- | --- |")
+    for name, k, cat, evidence in details:
+        print(f"| {name} | {k} | {cat} | {'; '.join(evidence)} |")
     return 0
 
 
