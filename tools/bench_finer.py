@@ -272,7 +272,9 @@ def plan_instance(grid: HexGrid, m: RasterMap, start: Pose, goal: Pose, model, t
     return res.status.name, out
 
 
-def run_scenario(maps: list[tuple[RasterMap, list]], rho: float, timeout: float, rotation: float) -> list[tuple[str, dict]]:
+def run_scenario(
+    maps: list[tuple[RasterMap, list]], rho: float, timeout: float, rotation: float
+) -> list[tuple[str, dict]]:
     """(status, measures) of every instance of a scenario at rho (plan_instance)."""
     model = auto_model(rho)
     out = []
@@ -282,7 +284,15 @@ def run_scenario(maps: list[tuple[RasterMap, list]], rho: float, timeout: float,
     return out
 
 
-def diagnose(maps, rotation: float, rho: float, runs: list, drivable: list[bool], finer: list[float], timeout: float) -> list:
+def diagnose(
+    maps: list[tuple[RasterMap, list]],
+    rotation: float,
+    rho: float,
+    runs: list[tuple[str, dict]],
+    drivable: list[bool],
+    finer: list[float],
+    timeout: float,
+) -> list[tuple[int, str, list[str]]]:
     """(instance number, category, evidence) of every instance not solved at rho (module doc):
     every check runs, so that a hex plan found where OMPL found none shows up too."""
     rows = []
@@ -331,7 +341,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rho", type=float, nargs="+", default=list(RHOS), help="ratios r_min / r_c to run")
     ap.add_argument("--ompl-budget", type=float, default=20.0, help="OMPL BIT* budget per instance (s)")
-    ap.add_argument("--detail", type=float, default=None, help="diagnose the instances this rho does not solve (default: the largest --rho)")
+    ap.add_argument(
+        "--detail", type=float, default=None, help="diagnose the instances this rho does not solve (default: largest --rho)"
+    )
     ap.add_argument("--finer", type=float, nargs="+", default=[20.0], help="ratios tried by --detail")
     args = ap.parse_args(argv)
     if args.detail is None:
@@ -383,7 +395,9 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"| {name} | {rho:g} | {R_MIN / rho:.3f} | {model} | {len(ok)}/{len(runs)} | {sum(drv)} | "
                 f"{solved_drv}/{sum(drv)} | {sum(m.get('reachable', False) for _, m in runs)} | {med('ms')} | "
-                f"{med('len')} | {kappa:.3f} | {ratio} | " + ", ".join(f"{k} {v}" for k, v in sorted(fail.items())) + " |",
+                f"{med('len')} | {kappa:.3f} | {ratio} | "
+                + ", ".join(f"{k} {v}" for k, v in sorted(fail.items()))
+                + " |",
                 flush=True,
             )
             if rho == args.detail:
