@@ -35,7 +35,7 @@ with t1 != 0 also tries start points on c0's chord perpendicular to the first st
 :data:`OFFSET_HEADING_BAND` (50 deg) towards the turn. A window with t1 = 0 keeps the centre
 poses: c0, c1, c2 in a row bound the heading to about 30 deg, which the centre band covers.
 (Offset starts for every window, headings to both sides, admit too much: 64 % of searched paths
-certified at rho = 13 against 96 % with this rule.) Offset windows are judged with an r_min
+certified at rho = 13 against 97 % with this rule.) Offset windows are judged with an r_min
 :data:`OFFSET_RATIO_MARGIN` (7.5 %) larger than the table's, which brings first-try certification
 from 80-97 % to 99.6-100 % (:func:`feasibility_ratio`).
 
@@ -216,8 +216,8 @@ class WindowTable:
     """The derived rule for one (rho, n): admissible windows of n cells and their costs.
 
     ``windows`` maps each admissible canonical turn tuple (n - 2 turns, first non-zero turn
-    positive) to its cost (median |kappa| x r_min, in [0, 1]); mirror images are admissible with
-    the same cost. ``strict`` (a subset of the windows' keys) holds the windows that are feasible
+    positive) to its cost (median |kappa| x r_min, in [0, 1], at the ratio the windows were judged
+    at, :func:`feasibility_ratio`); mirror images are admissible with the same cost. ``strict`` (a subset of the windows' keys) holds the windows that are feasible
     from the grid heading itself: the first window of a path that starts at a cell centre heading
     along its first step must be one of them (planner.derived_model). ``goal`` and ``start`` name
     the feasibility test (:data:`GOALS`, :data:`STARTS`). ``closed`` says whether every (n+1)-cell
