@@ -265,6 +265,8 @@ def plan_instance(grid: HexGrid, m: RasterMap, start: Pose, goal: Pose, model, t
         footprint_radius=FOOTPRINT,
     )  # fmt: skip
     out = {"reachable": reachable, "ms": (time.perf_counter() - t0) * 1e3}
+    if res.search is not None and res.search.time_s > 0 and res.search.expansions > 0:
+        out["eps"] = res.search.expansions / res.search.time_s
     if res.ok:
         assert res.certificate.ok
         out["len"] = float(res.smooth.s[-1])
@@ -342,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rho", type=float, nargs="+", default=list(RHOS), help="ratios r_min / r_c to run")
     ap.add_argument("--ompl-budget", type=float, default=20.0, help="OMPL BIT* budget per instance (s)")
     ap.add_argument(
-        "--detail", type=float, default=None, help="diagnose the instances this rho does not solve (default: largest --rho)"
+        "--detail", type=float, default=None, help="diagnose the instances not solved at this rho (default: largest --rho)"
     )
     ap.add_argument("--finer", type=float, nargs="+", default=[20.0], help="ratios tried by --detail")
     args = ap.parse_args(argv)
@@ -368,9 +370,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(
         "| scenario | rho | r_c m | model | solved | drivable | solved / drivable | reachable | median plan ms | "
+        "median expansions/s | "
         "median length m | max abs(kappa) r_min | solved / baseline | failures (drivable instances) |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     details = []
     for name, (maps, rotation) in scenarios.items():
         base = None
@@ -379,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 model = auto_model(rho).name
             except WindowDerivationError as exc:
-                print(f"| {name} | {rho:g} | {R_MIN / rho:.3f} | impossible: {exc} | | | | | | | | | |")
+                print(f"| {name} | {rho:g} | {R_MIN / rho:.3f} | impossible: {exc} | | | | | | | | | | |")
                 continue
             runs = run_scenario(maps, rho, args.timeout, rotation)
             ok = [m for st, m in runs if st == "OK"]
@@ -392,9 +395,12 @@ def main(argv: list[str] | None = None) -> int:
             ratio = f"{len(ok) / base:.2f}" if base else ("-" if not ok else "inf")
             solved_drv = sum(st == "OK" and d for (st, _), d in zip(runs, drv))
             kappa = max((m["kappa"] for m in ok), default=float("nan"))
+            eps = [m["eps"] for _, m in runs if "eps" in m]
+            eps_txt = f"{statistics.median(eps):.3g}" if eps else "-"
             print(
                 f"| {name} | {rho:g} | {R_MIN / rho:.3f} | {model} | {len(ok)}/{len(runs)} | {sum(drv)} | "
                 f"{solved_drv}/{sum(drv)} | {sum(m.get('reachable', False) for _, m in runs)} | {med('ms')} | "
+                f"{eps_txt} | "
                 f"{med('len')} | {kappa:.3f} | {ratio} | "
                 + ", ".join(f"{k} {v}" for k, v in sorted(fail.items()))
                 + " |",
