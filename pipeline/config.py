@@ -242,7 +242,7 @@ class MapConfig:
 class PlannerConfig:
     """``[planner]``: search model, cost weights, cost table (name or 9 costs), heuristic, timeout (s)."""
 
-    model: str = "c3"
+    model: str = "auto"  # the paper's c3 at r_min / r_c <= 3.329 (the default r_c), derived windows below
     w_n: float = 1.0
     w_kappa: float = 5.0
     cost_table: str | tuple[float, ...] = "curvature_penalty"

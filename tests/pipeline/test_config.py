@@ -32,7 +32,7 @@ def test_defaults_are_design_section_6():
     assert (c.map.height_min, c.map.height_max) == (0.2, 2.0)
     p = c.planner
     assert (p.model, p.w_n, p.w_kappa, p.cost_table, p.heuristic, p.timeout_s) == (
-        "c3", 1.0, 5.0, "curvature_penalty", "obstacle_aware", 10.0,
+        "auto", 1.0, 5.0, "curvature_penalty", "obstacle_aware", 10.0,
     )
     assert (c.output.rerun, c.output.mcap, c.output.png) == (True, True, False)
 
@@ -66,7 +66,7 @@ def test_config_is_frozen():
         ('vehicle.r_min="5"', "vehicle.r_min"),
         ("vehicle.r_min=true", "vehicle.r_min"),
         ("vehicle.footprint_radius=-0.1", "vehicle.footprint_radius"),
-        ("grid.r_c=1.0", "grid.r_c"),  # r_min / r_c = 5 > 3.329
+        ("grid.r_c=0.3", "grid.r_c"),  # r_min / r_c = 16.7 > 15, the auto model's limit
         ("grid.r_c=0", "grid.r_c"),
         ("grid.r_c=big", "grid.r_c"),
         ("grid.rotation_deg=nan", "grid.rotation_deg"),
@@ -109,9 +109,9 @@ def test_unknown_key_suggests_the_close_one():
 
 def test_ratio_limit_is_the_c3_bound_and_names_grid_r_c():
     r_min = 5.0
-    Config().with_overrides([f"grid.r_c={r_min / 3.329!r}"])  # exactly at the limit: fine
+    Config().with_overrides(["planner.model=c3", f"grid.r_c={r_min / 3.329!r}"])  # exactly at the limit: fine
     with pytest.raises(ConfigError, match="grid.r_c") as info:
-        Config().with_overrides([f"grid.r_c={r_min / 3.329 * 0.999!r}"])
+        Config().with_overrides(["planner.model=c3", f"grid.r_c={r_min / 3.329 * 0.999!r}"])
     assert "3.329" in str(info.value)
     # the unconstrained baseline ignores curvature, so any r_c goes
     assert Config().with_overrides(["planner.model=unconstrained", "grid.r_c=0.5"]).r_c == 0.5
@@ -122,6 +122,7 @@ def test_auto_model_allows_finer_cells_up_to_the_derived_limit():
     # largest shipped table
     assert MODEL_LIMITS["auto"] == AUTO_RATIO_LIMIT == 15.0
     assert Config().with_overrides(["planner.model=auto", "grid.r_c=0.5"]).r_c == 0.5
+    assert Config().with_overrides(["grid.r_c=0.5"]).planner.model == "auto"  # the default: r_c may be set freely
     assert Config().with_overrides(["planner.model=auto", f"grid.r_c={5 / 15!r}"]).r_c == 5 / 15
     with pytest.raises(ConfigError, match="grid.r_c") as info:
         Config().with_overrides(["planner.model=auto", "grid.r_c=0.3"])
@@ -132,7 +133,7 @@ def test_python_construction_is_validated_too():
     with pytest.raises(ConfigError, match="vehicle.r_min"):
         VehicleConfig(r_min=float("nan"))
     with pytest.raises(ConfigError, match="grid.r_c"):
-        Config(grid=GridConfig(r_c=1.0))
+        Config(grid=GridConfig(r_c=0.3))
     with pytest.raises(ConfigError, match=r"\[planner\] must be a PlannerConfig"):
         Config(planner={"w_n": 1.0})  # type: ignore[arg-type]
 

@@ -82,7 +82,7 @@ def test_config_prints_the_resolved_file_and_overrides(tmp_path, capsys):
         (["replay"], "the following arguments are required: LOG"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         (["config", "--set", "planner.w_kapa=3"], "unknown key planner.w_kapa (did you mean w_kappa?)"),
-        (["config", "--set", "grid.r_c=0.5"], "grid.r_c"),
+        (["config", "--set", "grid.r_c=0.3"], "grid.r_c"),
         (["config", "--set", "nonsense"], "section.key=value"),
         (["config", "--config", "/nonexistent/c.toml"], "No such file or directory: /nonexistent/c.toml"),
         (["plan", "/nonexistent/log.mcap"], "input not found: /nonexistent/log.mcap"),
