@@ -11,21 +11,23 @@ returned as OK.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from hexgrid import Hex, HexGrid
+from hexgrid import CellState, Hex, HexGrid
 
 from .certificate import ObstacleDistance, certify
 from .derived_model import auto_model
 from .errors import PlannerError
 from .motion_model import MotionModel, c3_model, unconstrained_model
 from .results import Endpoint, PlanResult, Pose, Status
-from .search import search
+from .search import grid_path_of, search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
+from .start_prefixes import start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
 
@@ -124,9 +126,15 @@ def plan(
             except PlannerError as exc:
                 raise _BadInput(str(exc)) from None
         if isinstance(model, MotionModel):
-            history = model.history_cells
+            mm = model
+        elif model == "unconstrained":
+            mm = unconstrained_model()
         else:
-            history = (unconstrained_model() if model == "unconstrained" else c3_model()).history_cells
+            try:
+                mm = c3_model(cost_table)
+            except PlannerError:
+                mm = c3_model()  # the search reports the bad cost table
+        history = mm.history_cells
     except _BadInput as exc:
         return result(Status.INVALID_INPUT, str(exc))
 
@@ -136,7 +144,28 @@ def plan(
     start_ep = Endpoint(start_c, start_d, start_pose)
     goal_ep = Endpoint(goal_c, goal_d, goal_pose)
 
+    if start_pose is not None:
+        p0 = (start_pose.x, start_pose.y)
+    else:
+        centre = layout.cell_to_world(np.array([start_c]))[0]
+        p0 = (float(centre[0]), float(centre[1]))
+
     forbidden: list[np.ndarray] = []
+    if s_yaw is not None and start_d is not None and mm.tracks_direction and _is_free(grid, start_c):
+        # only start along prefixes the exact start pose can drive (planner.start_prefixes)
+        t = time.perf_counter()
+        pre = start_prefixes(grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min)
+        timing["start_prefixes"] = time.perf_counter() - t
+        forbidden.extend(pre.forbidden)
+        if pre.first_steps_drivable == 0:
+            return result(
+                Status.SMOOTHING_FAILED,
+                f"from the start pose ({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg) no first step the "
+                f"model admits can be driven with r_min {r_min:g} m inside free cells (the heading leaves the start "
+                "cell towards occupied cells or too far off every admissible first step)",
+                start_ep, goal_ep, attempts=0,
+            )  # fmt: skip
+    n_prefix_forbidden = len(forbidden)
     last_reason = ""
     sres = None
     for attempt in range(max_research + 1):
@@ -148,6 +177,20 @@ def plan(
         )  # fmt: skip
         timing["search"] += time.perf_counter() - t
         if sres.status is not Status.OK:
+            if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
+                t = time.perf_counter()
+                free_start = search(
+                    grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+                    cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+                )  # fmt: skip
+                timing["search"] += time.perf_counter() - t
+                if free_start.status is Status.OK:
+                    return result(
+                        Status.SMOOTHING_FAILED,
+                        "every admissible grid path begins with cells the vehicle cannot drive from its start pose "
+                        f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg) with r_min {r_min:g} m",
+                        start_ep, goal_ep, sres, attempts=0,
+                    )  # fmt: skip
             if attempt == 0:
                 return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
             return result(
@@ -156,11 +199,6 @@ def plan(
                 start_ep, goal_ep, sres, attempts=attempt,
             )
         cells = sres.path.cells
-        centre = layout.cell_to_world(cells[:1])[0]
-        if start_pose is not None:
-            p0 = (start_pose.x, start_pose.y)
-        else:
-            p0 = (float(centre[0]), float(centre[1]))
         if s_yaw is not None:
             yaw0 = float(s_yaw)
         elif len(cells) > 1:
@@ -168,20 +206,29 @@ def plan(
         else:
             yaw0 = layout.rotation
         t = time.perf_counter()
-        sm = smooth(
-            layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-            goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
-        )  # fmt: skip
+        # the plain cells, else the path clipping a start-corner cell (planner.start_prefixes)
+        for smoothed in start_variants(grid, cells) if len(cells) > 1 else [cells]:
+            sm = smooth(
+                layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+                goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
+            )  # fmt: skip
+            if sm.ok:
+                break
+            if smoothed is cells:
+                plain = sm
         timing["smooth"] += time.perf_counter() - t
         if not sm.ok:
+            sm = plain
             last_reason = sm.reason
             # the first cell the smoother could not reach; a goal-yaw failure blames the goal cell
             blocked = len(cells) - 1 if sm.failed_portal is None else min(sm.failed_portal + 1, len(cells) - 1)
             forbidden.append(_window_before(cells, blocked, history))
             continue
+        if smoothed is not cells:
+            sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
         t = time.perf_counter()
         cert = certify(
-            sm.path, layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+            sm.path, layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
             goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
         )  # fmt: skip
         timing["certify"] += time.perf_counter() - t
@@ -196,3 +243,7 @@ def plan(
         f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
         start_ep, goal_ep, sres, attempts=max_research,
     )
+
+
+def _is_free(grid: HexGrid, cell: tuple[int, int]) -> bool:
+    return int(grid.state(np.array([cell]))[0]) == CellState.FREE

@@ -96,8 +96,11 @@ def _start_chains(corridor: Corridor, p0: np.ndarray, th0: float):
     """Chains of the first cell seen from an interior start pose.
 
     The cell is clipped by the half-plane ahead of p0 (an arc from p0 turning less than pi never
-    goes behind it); the chord through p0 acts as the entry portal. Returns (left (S, 4),
-    right (S, 4)) segments or a failure reason string.
+    goes behind it); the chord through p0 acts as the entry portal, and the exit portal is clipped
+    to its part ahead of p0 too (a start near the exit edge, heading up to 30 deg off its normal,
+    can have one end of the portal behind it). Returns (left (S, 4), right (S, 4)) segments, the
+    left chain starting at the (clipped) portal's left end and the right chain ending at its right
+    end, or a failure reason string.
     """
     poly = corridor.polygons[0]
     if not _inside_convex(poly, p0):
@@ -105,7 +108,8 @@ def _start_chains(corridor: Corridor, p0: np.ndarray, th0: float):
     d0 = int(corridor.directions[0])
     u = np.array([math.cos(th0), math.sin(th0)])
     f = (poly - p0) @ u
-    if f[d0] <= 0.0 or f[(d0 - 1) % 6] <= 0.0:
+    left_end, right_end = d0, (d0 - 1) % 6  # vertices of the exit edge
+    if f[left_end] <= 0.0 and f[right_end] <= 0.0:
         return "the start heading does not face the first portal"
 
     def walk(order):
@@ -119,8 +123,14 @@ def _start_chains(corridor: Corridor, p0: np.ndarray, th0: float):
             break
         return np.array(pts)
 
-    left = walk([(d0 + i) % 6 for i in range(6)])  # L_exit, counter-clockwise, to the chord
-    right = walk([(d0 - 1 - i) % 6 for i in range(6)])[::-1]  # chord, counter-clockwise, to R_exit
+    def clip_point():
+        a, b = poly[right_end], poly[left_end]
+        return a + f[right_end] / (f[right_end] - f[left_end]) * (b - a)
+
+    # L_exit, counter-clockwise, to the chord; or only the portal's clipped left end
+    left = walk([(d0 + i) % 6 for i in range(6)]) if f[left_end] > 0.0 else clip_point()[None, :]
+    # chord, counter-clockwise, to R_exit; or only the portal's clipped right end
+    right = walk([(d0 - 1 - i) % 6 for i in range(6)])[::-1] if f[right_end] > 0.0 else clip_point()[None, :]
     return _as_segs(left), _as_segs(right)
 
 
@@ -174,6 +184,126 @@ def weighted_median_abs_kappa(arcs: np.ndarray) -> float:
     return float(a[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
+@dataclass(frozen=True)
+class _Frame:
+    """A grid path in the frame of its first cell, in units of r_c (centre at 0, unrotated layout
+    with r_c = 1), so that the result does not depend on the layout's origin, rotation or scale,
+    or on where the path lies in the grid: start point p0 (2,), yaw th0, corridor, kmax = r_c/r_min,
+    and the world transform (first centre, rotation, r_c)."""
+
+    cells: np.ndarray
+    p0: np.ndarray
+    th0: float
+    corridor: Corridor
+    kmax: float
+    centre0: np.ndarray
+    rot: float
+    unit: float
+
+
+def _frame(
+    layout: Layout, cells: np.ndarray, r_min: float, start_pose: tuple[float, float, float] | None, margin: float | None
+) -> _Frame:
+    c = as_cells(cells)
+    if not (math.isfinite(r_min) and r_min > 0):
+        raise ValueError(f"r_min must be positive, got {r_min!r}")
+    delta = DEFAULT_MARGIN_FRACTION * layout.r_c if margin is None else float(margin)
+    if len(c) == 0:
+        raise RibbonError("a grid path needs at least one cell")
+    centre0 = layout.cell_to_world(c[:1])[0]
+    rot = layout.rotation
+    unit = layout.r_c
+    cr, sr = math.cos(rot), math.sin(rot)
+    local = Layout(1.0)
+    if start_pose is None:
+        p0 = np.zeros(2)
+    else:
+        pw = np.array([float(start_pose[0]), float(start_pose[1])]) - centre0
+        if not np.all(np.isfinite(pw)) or not math.isfinite(float(start_pose[2])):
+            raise ValueError("start_pose must be finite")
+        p0 = np.array([cr * pw[0] + sr * pw[1], -sr * pw[0] + cr * pw[1]]) / unit
+    # a start closer to its cell's edges than the margin shrinks the margin (to half its distance)
+    ang = np.radians(60.0 * np.arange(6))
+    room = 1.0 - float(np.max(np.cos(ang) * p0[0] + np.sin(ang) * p0[1]))
+    corridor = build_corridor(local, c - c[0], min(delta / unit, 0.5 * max(room, 0.0)))
+    if start_pose is None:
+        th0 = float(local.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else 0.0
+    else:
+        th0 = float(start_pose[2]) - rot
+    return _Frame(c, p0, th0, corridor, unit / r_min, centre0, rot, unit)
+
+
+def _run_dp(
+    fr: _Frame,
+    goal_yaw: float | None,
+    goal_yaw_tolerance: float,
+    min_extension: float,
+    passes: tuple[DPSettings, ...],
+) -> tuple[SmoothResult | None, tuple]:
+    """RibbonDP over a path of >= 2 cells, the passes in order until one succeeds.
+
+    Returns (failure SmoothResult, ()) or (None, (body arcs, cost, end pose, passes run)) in the
+    frame's units.
+    """
+    corridor = fr.corridor
+    chains = _start_chains(corridor, fr.p0, fr.th0)
+    if isinstance(chains, str):
+        return _failure(chains, 0, 0), ()
+    lsegs, nl, rsegs, nr = _kernel_chains(corridor, *chains)
+    portals = corridor.portals[:, ::-1, :].reshape(-1, 4).copy()  # (right x, y, left x, y)
+    portals[0, :2] = chains[1][-1, 2:]  # the first portal, clipped to its part ahead of the start
+    portals[0, 2:] = chains[0][0, :2]
+    normals = np.asarray(Layout(1.0).direction_angle(corridor.directions), dtype=float)
+    gy = 0.0 if goal_yaw is None else float(goal_yaw) - fr.rot
+    status, fail, body, cost, end = _k.OK, -1, None, 0.0, None
+    n_run = 0
+    for settings in passes:
+        n_run += 1
+        status, fail, body, cost, end = _k.ribbon_dp(
+            lsegs, nl, rsegs, nr, portals, normals, float(fr.p0[0]), float(fr.p0[1]), fr.th0, fr.kmax,
+            settings.n_samples, settings.n_pos, settings.n_head, settings.n_central, settings.split, gy,
+            float(goal_yaw_tolerance), goal_yaw is not None, corridor.polygons[-1], min_extension,
+        )  # fmt: skip
+        if status == _k.OK:
+            break
+    if status == _k.DEAD_END:
+        return _failure(
+            f"no arc with |kappa| <= 1/r_min reaches portal {fail} (cells {fail} -> {fail + 1})",
+            int(fail), int(fail), n_run,
+        ), ()  # fmt: skip
+    if status == _k.NO_GOAL_STATE:
+        return _failure(
+            "no crossing of the last portal leads into the goal cell"
+            + (" with the goal yaw within the tolerance" if goal_yaw is not None else ""),
+            len(fr.cells) - 1, int(fail), n_run,
+        ), ()  # fmt: skip
+    return None, (body, cost, end, n_run)
+
+
+def first_blocked_portal(
+    layout: Layout,
+    cells: np.ndarray,
+    r_min: float,
+    *,
+    start_pose: tuple[float, float, float] | None = None,
+    margin: float | None = None,
+    passes: tuple[DPSettings, ...] = DEFAULT_PASSES,
+) -> int | None:
+    """The first portal of a grid path that no arc spline from the start pose reaches, or None.
+
+    Same arguments as :func:`smooth`. Runs the very computation :func:`smooth` runs on the cells'
+    portals, without the goal conditions: when this returns j, ``smooth`` fails at portal j (or
+    before) on every grid path that begins with ``cells[:j + 2]``, since the DP up to portal j
+    depends only on those cells; None means every portal is crossed (the path's first cells are
+    drivable; a longer path may still fail later). Portal j joins cells j and j + 1.
+    """
+    fr = _frame(layout, cells, r_min, start_pose, margin)
+    if len(fr.cells) < 2:
+        return None
+    fail, _ = _run_dp(fr, None, 0.0, 0.0, passes)
+    return None if fail is None else int(fail.failed_portal)
+
+
 def smooth(
     layout: Layout,
     cells: np.ndarray,
@@ -200,39 +330,12 @@ def smooth(
     smoother dead-ended. Raises planner.ribbon.RibbonError for cells that are not a grid path
     and ValueError for bad numbers.
     """
-    c = as_cells(cells)
-    if not (math.isfinite(r_min) and r_min > 0):
-        raise ValueError(f"r_min must be positive, got {r_min!r}")
     spacing = 0.25 * layout.r_c if sample_spacing is None else float(sample_spacing)
     if not (math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"sample_spacing must be positive, got {sample_spacing!r}")
-    delta = DEFAULT_MARGIN_FRACTION * layout.r_c if margin is None else float(margin)
-    if len(c) == 0:
-        raise RibbonError("a grid path needs at least one cell")
-    # Work in the frame of the first cell in units of r_c (centre at 0, unrotated layout with
-    # r_c = 1), so that the result does not depend on the layout's origin, rotation or scale, or
-    # on where the path lies in the grid.
-    centre0 = layout.cell_to_world(c[:1])[0]
-    rot = layout.rotation
-    unit = layout.r_c
-    cr, sr = math.cos(rot), math.sin(rot)
+    fr = _frame(layout, cells, r_min, start_pose, margin)
+    c, p0, th0, corridor, unit = fr.cells, fr.p0, fr.th0, fr.corridor, fr.unit
     local = Layout(1.0)
-    if start_pose is None:
-        p0 = np.zeros(2)
-    else:
-        pw = np.array([float(start_pose[0]), float(start_pose[1])]) - centre0
-        if not np.all(np.isfinite(pw)) or not math.isfinite(float(start_pose[2])):
-            raise ValueError("start_pose must be finite")
-        p0 = np.array([cr * pw[0] + sr * pw[1], -sr * pw[0] + cr * pw[1]]) / unit
-    # a start closer to its cell's edges than the margin shrinks the margin (to half its distance)
-    ang = np.radians(60.0 * np.arange(6))
-    room = 1.0 - float(np.max(np.cos(ang) * p0[0] + np.sin(ang) * p0[1]))
-    corridor = build_corridor(local, c - c[0], min(delta / unit, 0.5 * max(room, 0.0)))
-    if start_pose is None:
-        th0 = float(local.direction_angle(int(corridor.directions[0]))) if len(c) > 1 else 0.0
-    else:
-        th0 = float(start_pose[2]) - rot
-    kmax = unit / r_min
 
     n_run = 0
     if len(c) == 1:
@@ -242,34 +345,10 @@ def smooth(
         body = np.zeros((0, 5))
         cost = 0.0
     else:
-        chains = _start_chains(corridor, p0, th0)
-        if isinstance(chains, str):
-            return _failure(chains, 0, 0)
-        lsegs, nl, rsegs, nr = _kernel_chains(corridor, *chains)
-        portals = corridor.portals[:, ::-1, :].reshape(-1, 4)  # (right x, y, left x, y)
-        normals = np.asarray(local.direction_angle(corridor.directions), dtype=float)
-        gy = 0.0 if goal_yaw is None else float(goal_yaw) - rot
-        status, fail, body, cost, end = _k.OK, -1, None, 0.0, None
-        for settings in passes:
-            n_run += 1
-            status, fail, body, cost, end = _k.ribbon_dp(
-                lsegs, nl, rsegs, nr, portals, normals, float(p0[0]), float(p0[1]), th0, kmax,
-                settings.n_samples, settings.n_pos, settings.n_head, settings.n_central, settings.split, gy, float(goal_yaw_tolerance),
-                goal_yaw is not None, corridor.polygons[-1], MIN_EXTENSION_FRACTION * local.r_c,
-            )  # fmt: skip
-            if status == _k.OK:
-                break
-        if status == _k.DEAD_END:
-            return _failure(
-                f"no arc with |kappa| <= 1/r_min reaches portal {fail} (cells {fail} -> {fail + 1})",
-                int(fail), int(fail), n_run,
-            )
-        if status == _k.NO_GOAL_STATE:
-            return _failure(
-                "no crossing of the last portal leads into the goal cell"
-                + (" with the goal yaw within the tolerance" if goal_yaw is not None else ""),
-                len(c) - 1, int(fail), n_run,
-            )
+        fail, out = _run_dp(fr, goal_yaw, goal_yaw_tolerance, MIN_EXTENSION_FRACTION * local.r_c, passes)
+        if fail is not None:
+            return fail
+        body, cost, end, n_run = out
 
     # straight extension into the goal cell: towards the centre's foot point, well inside
     u = np.array([math.cos(end[2]), math.sin(end[2])])
@@ -279,10 +358,11 @@ def smooth(
     body = body[body[:, 4] > 0.0]  # the unused second arc of cells without an S-bend
     arcs = np.concatenate([body, [[end[0], end[1], end[2], 0.0, ext]]], axis=0)
     # back to the world frame
+    cr, sr = math.cos(fr.rot), math.sin(fr.rot)
     x, y = arcs[:, 0] * unit, arcs[:, 1] * unit
-    arcs[:, 0] = centre0[0] + cr * x - sr * y
-    arcs[:, 1] = centre0[1] + sr * x + cr * y
-    arcs[:, 2] += rot
+    arcs[:, 0] = fr.centre0[0] + cr * x - sr * y
+    arcs[:, 1] = fr.centre0[1] + sr * x + cr * y
+    arcs[:, 2] += fr.rot
     arcs[:, 3] /= unit
     arcs[:, 4] *= unit
     cost /= unit

@@ -1,0 +1,173 @@
+"""Which first cells can a vehicle at an exact start pose drive? (issues #4 and #10)
+
+The search treats a start yaw as a virtual history in the nearest hex direction, from the start
+*cell* (design.md section 4); the smoother must start at the exact start *point* with the exact
+yaw, up to 30 deg off that direction, and often cannot enter the first cells the search chose.
+This module tests the admissible start prefixes with the smoother itself, before the search:
+
+* the prefix tree: every sequence of free cells from the start cell that the motion model admits
+  from the start state, up to ``model.history_cells`` cells (a longer prefix is no longer one
+  lifted state the search can forbid);
+* a prefix is drivable when RibbonDP from the exact pose crosses all its portals
+  (planner.smoothing.first_blocked_portal). This is monotone: when it fails at portal j, every
+  path beginning with the prefix's first j + 2 cells fails there too, so the tree is pruned at
+  the first failing prefix and only the leaves of the drivable part are smoothed;
+* the start corner: the smoothed path may clip one free neighbour n of the start cell on its way
+  to the first step's cell c1, where n is adjacent to both (the cells c0, n, c1 share a vertex;
+  the cell list handed to the smoother is then c0, n, c1, ...). A pose near that vertex, heading
+  at it, often cannot enter c1 otherwise; every point of a free cell is safe, and the certificate
+  checks the path against the cells it was smoothed in, n included. A prefix is drivable when
+  the plain cells or one of the (at most two) corner variants are (:func:`start_variants`);
+* the minimal undrivable prefixes become ``forbidden`` windows of planner.search.search, whose
+  lifted state (last cell, automaton state after the prefix) no path may then use.
+
+Forbidding a lifted state excludes every path through that state, not only the prefix. Within the
+tree this is checked: an undrivable prefix whose lifted state is also reached by a drivable
+prefix (possible with a minimised automaton, which merges equivalent histories) is not forbidden
+but counted in ``shared``, and left to plan()'s re-search. Outside the tree, a path that reaches
+the same lifted state later (re-entering the start cell along the same cells, or, with a
+minimised automaton, arriving in an equivalent history) is excluded too.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hexgrid import DIRECTIONS, CellState, HexGrid, direction_between
+
+from .motion_model import MotionModel
+from .smoothing import first_blocked_portal
+
+
+@dataclass(frozen=True)
+class StartPrefixes:
+    """Outcome of :func:`start_prefixes`.
+
+    ``forbidden``: the minimal undrivable prefixes as cell arrays (k, 2), k <= history cells,
+    beginning at the start cell (pass them to ``search(forbidden=...)``); ``shared``: the
+    undrivable prefixes left out of ``forbidden`` because a drivable prefix reaches the same
+    lifted state; ``drivable``: how many tree nodes (prefixes of >= 2 cells) are drivable;
+    ``first_steps_drivable``: how many first steps lead to a drivable 2-cell prefix (0: the pose
+    can enter no neighbouring cell the model admits); ``smoother_calls`` and ``time_s`` the cost.
+    """
+
+    forbidden: tuple[np.ndarray, ...]
+    shared: tuple[np.ndarray, ...]
+    drivable: int
+    first_steps_drivable: int
+    smoother_calls: int
+    time_s: float
+
+
+def start_variants(grid: HexGrid, cells: np.ndarray) -> list[np.ndarray]:
+    """The cell lists the smoother may use for a grid path (N, 2), N >= 2: the path itself, then
+    the path with a start-corner cell inserted after the start cell (each free neighbour of both
+    c0 and c1 that is not on the path; see the module doc)."""
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    out = [c]
+    d = int(direction_between(c[:1], c[1:2])[0])
+    on_path = {tuple(x) for x in c.tolist()}
+    for side in (1, -1):
+        n = c[0] + DIRECTIONS[(d + side) % 6]
+        if tuple(n.tolist()) in on_path or int(grid.state(n[None, :])[0]) != CellState.FREE:
+            continue
+        out.append(np.concatenate([c[:1], n[None, :], c[1:]]))
+    return out
+
+
+def blocked_prefix_length(grid: HexGrid, cells: np.ndarray, r_min: float, start_pose: tuple[float, float, float]) -> tuple[int | None, int]:
+    """Length (cells) of the shortest prefix of the grid path ``cells`` (N, 2) that neither the
+    plain cells nor a start-corner variant can drive from ``start_pose``, None when one drives all
+    of it; and the number of smoother runs."""
+    worst = 0
+    runs = 0
+    for k, variant in enumerate(start_variants(grid, cells)):
+        runs += 1
+        j = first_blocked_portal(grid.layout, variant, r_min, start_pose=start_pose)
+        if j is None:
+            return None, runs
+        # portal j of a corner variant (one cell inserted) is portal j - 1 of the path
+        worst = max(worst, j + 2 if k == 0 else max(2, j + 1))
+    return worst, runs
+
+
+def start_prefixes(
+    grid: HexGrid,
+    start: tuple[int, int],
+    start_pose: tuple[float, float, float],
+    model: MotionModel,
+    start_state: int,
+    r_min: float,
+) -> StartPrefixes:
+    """Test the admissible start prefixes from ``start`` (cell (q, r)) with the smoother from the
+    exact ``start_pose`` (x, y, yaw in m and rad, inside the start cell), ``model`` from its
+    ``start_state`` (e.g. ``model.start_state_with_heading(d)``), ``r_min`` (m).
+
+    Returns the :class:`StartPrefixes`. The start cell must be free (the caller checks it).
+    """
+    t0 = time.perf_counter()
+    layout = grid.layout
+    depth = model.history_cells
+    ns = model.next_state
+    pose = (float(start_pose[0]), float(start_pose[1]), float(start_pose[2]))
+    calls = 0
+    failing: list[tuple[tuple[int, int], ...]] = []
+    # lifted state (last cell, automaton state) -> drivable?  for every classified tree node
+    node_state: dict[tuple[tuple[int, int], ...], tuple[tuple[int, int], int]] = {}
+    drivable_nodes: set[tuple[tuple[int, int], ...]] = set()
+
+    def children(cells: list[tuple[int, int]], a: int) -> list[tuple[tuple[int, int], int]]:
+        out = []
+        q, r = cells[-1]
+        for d in range(6):
+            b = int(ns[a, d])
+            if b < 0:
+                continue
+            nxt = (q + int(DIRECTIONS[d, 0]), r + int(DIRECTIONS[d, 1]))
+            if nxt in cells:
+                continue
+            out.append((nxt, b))
+        if not out:
+            return out
+        cand = np.array([c for c, _ in out], dtype=np.int64)
+        free = grid.state(cand) == CellState.FREE
+        return [o for o, f in zip(out, free) if f]
+
+    def explore(cells: list[tuple[int, int]], a: int) -> int | None:
+        """Classify the subtree of ``cells``; returns the length of an undrivable prefix of
+        ``cells`` found on the way (the caller unwinds to it), else None."""
+        nonlocal calls
+        node_state[tuple(cells)] = (cells[-1], a)
+        kids = children(cells, a) if len(cells) < depth else []
+        if not kids:
+            if len(cells) < 2:
+                return None
+            bad, runs = blocked_prefix_length(grid, np.array(cells, dtype=np.int64), r_min, pose)
+            calls += runs
+            if bad is None:
+                for k in range(2, len(cells) + 1):
+                    drivable_nodes.add(tuple(cells[:k]))
+                return None
+            failing.append(tuple(cells[:bad]))
+            for k in range(2, bad):
+                drivable_nodes.add(tuple(cells[:k]))
+            return bad
+        for cell, b in kids:
+            cells.append(cell)
+            bad = explore(cells, b)
+            cells.pop()
+            if bad is not None and bad <= len(cells):
+                return bad
+        return None
+
+    explore([(int(start[0]), int(start[1]))], int(start_state))
+    drivable_states = {node_state[n] for n in drivable_nodes}
+    forbidden, shared = [], []
+    for pre in failing:
+        (shared if node_state[pre] in drivable_states else forbidden).append(np.array(pre, dtype=np.int64))
+    first = len({n[:2] for n in drivable_nodes})
+    return StartPrefixes(tuple(forbidden), tuple(shared), len(drivable_nodes), first, calls, time.perf_counter() - t0)
+
