@@ -207,24 +207,25 @@ def plan(
             yaw0 = layout.rotation
         t = time.perf_counter()
         # the plain cells, else the path clipping a start-corner cell (planner.start_prefixes)
-        for smoothed in start_variants(grid, cells) if len(cells) > 1 else [cells]:
+        variants = start_variants(grid, cells) if len(cells) > 1 else [cells]
+        tried = []
+        for smoothed in variants:
             sm = smooth(
                 layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
                 goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
             )  # fmt: skip
+            tried.append(sm)
             if sm.ok:
                 break
-            if smoothed is cells:
-                plain = sm
         timing["smooth"] += time.perf_counter() - t
         if not sm.ok:
-            sm = plain
-            last_reason = sm.reason
+            plain = tried[0]
+            last_reason = plain.reason
             # the first cell the smoother could not reach; a goal-yaw failure blames the goal cell
-            blocked = len(cells) - 1 if sm.failed_portal is None else min(sm.failed_portal + 1, len(cells) - 1)
+            blocked = len(cells) - 1 if plain.failed_portal is None else min(plain.failed_portal + 1, len(cells) - 1)
             forbidden.append(_window_before(cells, blocked, history))
             continue
-        if smoothed is not cells:
+        if smoothed is not variants[0]:
             sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
         t = time.perf_counter()
         cert = certify(

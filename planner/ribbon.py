@@ -19,6 +19,7 @@ between edges k and k+1.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,15 +99,20 @@ def step_directions(cells: np.ndarray) -> np.ndarray:
 def _offset_vertices(layout: Layout, cells: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Cell polygons (N, 6, 2) with edge k moved inward by offsets[:, k]; vertex k joins edges k, k+1."""
     corners = layout.corners(cells)
-    ang = layout.rotation + np.radians(60.0 * np.arange(6))
-    normals = np.stack([np.cos(ang), np.sin(ang)], axis=1)  # outward normal of edge k
-    out = corners.copy()
-    for k in range(6):
-        k1 = (k + 1) % 6
-        # displacement v with n_k . v = -off_k and n_k1 . v = -off_k1
-        m_inv = np.linalg.inv(np.stack([normals[k], normals[k1]]))
-        rhs = -np.stack([offsets[:, k], offsets[:, k1]], axis=1)
-        out[:, k] += rhs @ m_inv.T
+    # displacement v of vertex k with n_k . v = -off_k and n_k1 . v = -off_k1
+    m_inv = _vertex_shift_matrices(float(layout.rotation))
+    rhs = -np.stack([offsets, np.roll(offsets, -1, axis=1)], axis=2)  # (N, 6, 2)
+    return corners + np.einsum("nkj,kij->nki", rhs, m_inv)
+
+
+@functools.lru_cache(maxsize=64)
+def _vertex_shift_matrices(rotation: float) -> np.ndarray:
+    """(6, 2, 2) inverses of [n_k; n_(k+1)] (outward normals of the edges meeting at vertex k)."""
+    ang = rotation + np.radians(60.0 * np.arange(6))
+    normals = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    m = np.stack([normals, np.roll(normals, -1, axis=0)], axis=1)  # (6, 2 rows, 2)
+    out = np.linalg.inv(m)
+    out.setflags(write=False)
     return out
 
 

@@ -155,13 +155,18 @@ def _forbidden_states(
                     Status.INVALID_INPUT,
                     f"forbidden[{k}] is shorter than {model.history_cells} cells, so it must begin at the start {start}",
                 )
-            a, _ = model.run(directions, start_state)
+            states = {model.run(directions, start_state)[0]}
         else:
-            # a full window determines the state whatever came before it
-            a, _ = model.run(directions)
-        if a < 0 or not grid.in_storage(cells[-1:])[0]:
+            # a full window determines the state whatever came before it, except as the path's
+            # first window (a start heading, or a derived model's strict start): one beginning at
+            # the start cell is forbidden in both readings
+            states = {model.run(directions)[0]}
+            if tuple(cells[0]) == start:
+                states.add(model.run(directions, start_state)[0])
+        if not grid.in_storage(cells[-1:])[0]:
             continue
-        out.append((int(grid.flat_index(cells[-1:])[0]), a))
+        flat = int(grid.flat_index(cells[-1:])[0])
+        out.extend((flat, a) for a in sorted(states) if a >= 0)
     return out
 
 

@@ -78,13 +78,16 @@ def start_variants(grid: HexGrid, cells: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def blocked_prefix_length(grid: HexGrid, cells: np.ndarray, r_min: float, start_pose: tuple[float, float, float]) -> tuple[int | None, int]:
+def blocked_prefix_length(
+    grid: HexGrid, cells: np.ndarray, r_min: float, start_pose: tuple[float, float, float], start_corner: bool = True
+) -> tuple[int | None, int]:
     """Length (cells) of the shortest prefix of the grid path ``cells`` (N, 2) that neither the
-    plain cells nor a start-corner variant can drive from ``start_pose``, None when one drives all
-    of it; and the number of smoother runs."""
+    plain cells nor a start-corner variant (when ``start_corner``) can drive from ``start_pose``,
+    None when one drives all of it; and the number of smoother runs."""
     worst = 0
     runs = 0
-    for k, variant in enumerate(start_variants(grid, cells)):
+    variants = start_variants(grid, cells) if start_corner else [np.asarray(cells, dtype=np.int64)]
+    for k, variant in enumerate(variants):
         runs += 1
         j = first_blocked_portal(grid.layout, variant, r_min, start_pose=start_pose)
         if j is None:
@@ -101,10 +104,13 @@ def start_prefixes(
     model: MotionModel,
     start_state: int,
     r_min: float,
+    *,
+    start_corner: bool = True,
 ) -> StartPrefixes:
     """Test the admissible start prefixes from ``start`` (cell (q, r)) with the smoother from the
     exact ``start_pose`` (x, y, yaw in m and rad, inside the start cell), ``model`` from its
-    ``start_state`` (e.g. ``model.start_state_with_heading(d)``), ``r_min`` (m).
+    ``start_state`` (e.g. ``model.start_state_with_heading(d)``), ``r_min`` (m); ``start_corner``
+    False tests the plain cells only (no start-corner variants; for measurements).
 
     Returns the :class:`StartPrefixes`. The start cell must be free (the caller checks it).
     """
@@ -145,7 +151,7 @@ def start_prefixes(
         if not kids:
             if len(cells) < 2:
                 return None
-            bad, runs = blocked_prefix_length(grid, np.array(cells, dtype=np.int64), r_min, pose)
+            bad, runs = blocked_prefix_length(grid, np.array(cells, dtype=np.int64), r_min, pose, start_corner)
             calls += runs
             if bad is None:
                 for k in range(2, len(cells) + 1):
