@@ -31,6 +31,10 @@ from .start_prefixes import start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
 
+#: Message prefix of the SMOOTHING_FAILED results whose start pose can drive no admissible grid
+#: path's first cells (planner.start_prefixes proves it; the unfiltered search found a path).
+NO_DRIVABLE_START = "no drivable start"
+
 
 class _BadInput(Exception):
     pass
@@ -151,20 +155,13 @@ def plan(
         p0 = (float(centre[0]), float(centre[1]))
 
     forbidden: list[np.ndarray] = []
-    if s_yaw is not None and start_d is not None and mm.tracks_direction and _is_free(grid, start_c):
+    pre = None
+    if s_yaw is not None and start_d is not None and mm.tracks_direction and start_c != goal_c and _is_free(grid, start_c):
         # only start along prefixes the exact start pose can drive (planner.start_prefixes)
         t = time.perf_counter()
         pre = start_prefixes(grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min)
         timing["start_prefixes"] = time.perf_counter() - t
         forbidden.extend(pre.forbidden)
-        if pre.first_steps_drivable == 0:
-            return result(
-                Status.SMOOTHING_FAILED,
-                f"from the start pose ({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg) no first step the "
-                f"model admits can be driven with r_min {r_min:g} m inside free cells (the heading leaves the start "
-                "cell towards occupied cells or too far off every admissible first step)",
-                start_ep, goal_ep, attempts=0,
-            )  # fmt: skip
     n_prefix_forbidden = len(forbidden)
     last_reason = ""
     sres = None
@@ -185,12 +182,15 @@ def plan(
                 )  # fmt: skip
                 timing["search"] += time.perf_counter() - t
                 if free_start.status is Status.OK:
+                    pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
+                    why = (
+                        f"from the start pose {pose} no first step the model admits can be driven inside free cells"
+                        if pre.first_steps_drivable == 0
+                        else f"every admissible grid path begins with cells the vehicle cannot drive from its start pose {pose}"
+                    )
                     return result(
-                        Status.SMOOTHING_FAILED,
-                        "every admissible grid path begins with cells the vehicle cannot drive from its start pose "
-                        f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg) with r_min {r_min:g} m",
-                        start_ep, goal_ep, sres, attempts=0,
-                    )  # fmt: skip
+                        Status.SMOOTHING_FAILED, f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m", start_ep, goal_ep, sres
+                    )
             if attempt == 0:
                 return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
             return result(

@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hexgrid import DIRECTIONS, CellState, HexGrid, Layout  # noqa: E402
 from planner import Pose, Status, plan  # noqa: E402
 from planner.derived_model import auto_model  # noqa: E402
+from planner.planning import NO_DRIVABLE_START  # noqa: E402
 from planner.search import search  # noqa: E402
 from planner.smoothing import smooth  # noqa: E402
 from planner.start_prefixes import blocked_prefix_length, start_prefixes, start_variants  # noqa: E402
@@ -63,7 +64,7 @@ def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = Fal
     cell's centre; ``point``: a random start point in the cell and a random yaw."""
     rng = np.random.default_rng(seed)
     out = {"ok": 0, "first": 0, "research": 0, "no_path": 0, "failed": 0, "ms": [], "cells": [], "eps": [],
-           "prefix_ms": [], "failures": []}  # fmt: skip
+           "prefix_ms": [], "failures": [], "no_start": 0}  # fmt: skip
     for _ in range(instances):
         g, s, t = random_instance(rng, size)
         t0 = time.perf_counter()
@@ -87,6 +88,7 @@ def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = Fal
             out["failed"] += 1
             out["research"] += 1
             out["failures"].append(res.message)
+            out["no_start"] += res.message.startswith(NO_DRIVABLE_START)
     return out
 
 
@@ -156,8 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     start = "random point and yaw" if args.start_pose else "centre, random yaw" if args.yaw else "centre, free (along the first step)"
     print(f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}, start {start}")
-    print("| rho | model | states | with a path | certified first try | re-searched | failed | median plan ms | median cells | median expansions/s | median start-prefix ms |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| rho | model | states | with a path | certified first try | re-searched | failed | no drivable start | "
+          "first try, drivable start | median plan ms | median cells | median expansions/s | median start-prefix ms |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         models = [auto_model(rho)] + (["unconstrained"] if args.baseline else [])
         for m in models:
@@ -168,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             pct = 100.0 * r["first"] / max(with_path, 1)
             print(
                 f"| {rho:g} | {name} | {states} | {with_path} | {r['first']} ({pct:.1f} %) | {r['research']} | "
-                f"{r['failed']} | {statistics.median(r['ms']):.1f} | "
+                f"{r['failed']} | {r['no_start']} | {100.0 * r['first'] / max(with_path - r['no_start'], 1):.1f} % | "
+                f"{statistics.median(r['ms']):.1f} | "
                 f"{statistics.median(r['cells']) if r['cells'] else 0:.0f} | "
                 f"{statistics.median(r['eps']) if r['eps'] else 0:.3g} | "
                 f"{statistics.median(r['prefix_ms']) if r['prefix_ms'] else 0:.1f} |",
