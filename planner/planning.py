@@ -7,6 +7,15 @@ smoother dead-ends on a grid path the lifted state where it failed (the window o
 ``model.history_cells`` cells ending at the first cell it could not reach) is forbidden and the
 search runs again, at most ``max_research`` times. A path whose certificate fails is never
 returned as OK.
+
+With a start yaw the vehicle starts at an exact pose, anywhere in its cell and up to 30 deg off the
+hex direction the search uses as its virtual history. Before the first search, every admissible
+start prefix (up to ``model.history_cells`` cells) is tested with the smoother from that exact pose
+(planner.start_prefixes) and the undrivable ones are forbidden, so the first search returns the
+minimum-cost admissible path among those whose first cells the pose can drive; its smooth path
+may clip one free start-corner cell (the grid path then lists it). When no such path exists but
+the unfiltered search finds one, the result is SMOOTHING_FAILED with a message beginning with
+:data:`NO_DRIVABLE_START`.
 """
 
 from __future__ import annotations
@@ -95,8 +104,13 @@ def plan(
     c3 for r_min / r_c <= 3.329 and a derived window rule above (planner.derived_model; a ratio
     too large for any rule is INVALID_INPUT). The remaining keywords go to planner.search.search (``timeout_s`` is the budget of each search).
 
+    With a start yaw the first search only uses start prefixes the exact start pose can drive
+    (module doc; ``timing["start_prefixes"]`` is the cost of that test), and the smooth path may
+    clip a free start-corner cell, which the returned grid path then includes.
+
     Returns a PlanResult: OK with the grid path, smooth path and an ok certificate; a search
-    failure code; SMOOTHING_FAILED when no grid path could be smoothed within ``max_research``
+    failure code; SMOOTHING_FAILED when the start pose can drive no admissible path's first cells
+    (message beginning with NO_DRIVABLE_START) or no grid path could be smoothed within ``max_research``
     re-searches (or a certificate failed); INVALID_INPUT for bad arguments. Never raises for
     these.
     """
@@ -206,8 +220,9 @@ def plan(
         else:
             yaw0 = layout.rotation
         t = time.perf_counter()
-        # the plain cells, else the path clipping a start-corner cell (planner.start_prefixes)
-        variants = start_variants(grid, cells) if len(cells) > 1 else [cells]
+        # the plain cells, else (with a start yaw, as in the filter) the path clipping a
+        # start-corner cell (planner.start_prefixes)
+        variants = start_variants(grid, cells) if pre is not None and len(cells) > 1 else [cells]
         tried = []
         for smoothed in variants:
             sm = smooth(

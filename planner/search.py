@@ -155,18 +155,20 @@ def _forbidden_states(
                     Status.INVALID_INPUT,
                     f"forbidden[{k}] is shorter than {model.history_cells} cells, so it must begin at the start {start}",
                 )
-            states = {model.run(directions, start_state)[0]}
+            states = np.array([model.run(directions, start_state)[0]])
         else:
-            # a full window determines the state whatever came before it, except as the path's
-            # first window (a start heading, or a derived model's strict start): one beginning at
-            # the start cell is forbidden in both readings
-            states = {model.run(directions)[0]}
-            if tuple(cells[0]) == start:
-                states.add(model.run(directions, start_state)[0])
+            # a full window: every state a path can be in after it, whatever came before (one
+            # label can have several states: a derived model's strict-start copy of an interior
+            # state, the state after a start heading)
+            states = np.arange(model.n_states)
+            for d in directions:
+                states = model.next_state[states, int(d)]
+                states = states[states >= 0]
+            states = np.unique(states)
         if not grid.in_storage(cells[-1:])[0]:
             continue
         flat = int(grid.flat_index(cells[-1:])[0])
-        out.extend((flat, a) for a in sorted(states) if a >= 0)
+        out.extend((flat, int(a)) for a in states if a >= 0)
     return out
 
 

@@ -242,8 +242,9 @@ def _run_dp(
 ) -> tuple[SmoothResult | None, tuple]:
     """RibbonDP over a path of >= 2 cells, the passes in order until one succeeds.
 
-    Returns (failure SmoothResult, ()) or (None, (body arcs, cost, end pose, passes run)) in the
-    frame's units.
+    Returns (failure SmoothResult, ()) or, for a dead end, (failure SmoothResult naming the last
+    pass's dead end, (furthest dead end of any pass,)), or (None, (body arcs, cost, end pose,
+    passes run)) in the frame's units.
     """
     corridor = fr.corridor
     chains = _start_chains(corridor, fr.p0, fr.th0)
@@ -257,6 +258,7 @@ def _run_dp(
     gy = 0.0 if goal_yaw is None else float(goal_yaw) - fr.rot
     status, fail, body, cost, end = _k.OK, -1, None, 0.0, None
     n_run = 0
+    furthest = -1  # the furthest portal any pass dead-ended at
     for settings in passes:
         n_run += 1
         status, fail, body, cost, end = _k.ribbon_dp(
@@ -266,11 +268,13 @@ def _run_dp(
         )  # fmt: skip
         if status == _k.OK:
             break
+        if status == _k.DEAD_END:
+            furthest = max(furthest, int(fail))
     if status == _k.DEAD_END:
         return _failure(
             f"no arc with |kappa| <= 1/r_min reaches portal {fail} (cells {fail} -> {fail + 1})",
             int(fail), int(fail), n_run,
-        ), ()  # fmt: skip
+        ), (furthest,)  # fmt: skip
     if status == _k.NO_GOAL_STATE:
         return _failure(
             "no crossing of the last portal leads into the goal cell"
@@ -292,16 +296,21 @@ def first_blocked_portal(
     """The first portal of a grid path that no arc spline from the start pose reaches, or None.
 
     Same arguments as :func:`smooth`. Runs the very computation :func:`smooth` runs on the cells'
-    portals, without the goal conditions: when this returns j, ``smooth`` fails at portal j (or
-    before) on every grid path that begins with ``cells[:j + 2]``, since the DP up to portal j
-    depends only on those cells; None means every portal is crossed (the path's first cells are
-    drivable; a longer path may still fail later). Portal j joins cells j and j + 1.
+    portals, without the goal conditions: when this returns j, every DP pass dead-ends at portal
+    j or before, so ``smooth`` fails on every grid path that begins with ``cells[:j + 2]`` (a
+    pass's DP up to a portal depends only on the cells up to it); None means some pass crosses
+    every portal (the path's first cells are drivable; a longer path may still fail later).
+    Portal j joins cells j and j + 1.
     """
     fr = _frame(layout, cells, r_min, start_pose, margin)
     if len(fr.cells) < 2:
         return None
-    fail, _ = _run_dp(fr, None, 0.0, 0.0, passes)
-    return None if fail is None else int(fail.failed_portal)
+    fail, out = _run_dp(fr, None, 0.0, 0.0, passes)
+    if fail is None:
+        return None
+    # the passes discretise differently, so each may dead-end elsewhere: every pass fails on
+    # every path that begins with the cells up to the furthest of their dead ends
+    return int(out[0]) if out else int(fail.failed_portal)
 
 
 def smooth(

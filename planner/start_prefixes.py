@@ -62,20 +62,25 @@ class StartPrefixes:
     time_s: float
 
 
+def _corner_cells(grid: HexGrid, cells: np.ndarray) -> list[tuple[np.ndarray, int | None]]:
+    """The free cells adjacent to both c0 and c1 of a grid path (N, 2), N >= 2, each with its
+    index on the path (None when it is not on it)."""
+    d = int(direction_between(cells[:1], cells[1:2])[0])
+    index = {tuple(x): i for i, x in enumerate(cells.tolist())}
+    out = []
+    for side in (1, -1):
+        n = cells[0] + DIRECTIONS[(d + side) % 6]
+        if int(grid.state(n[None, :])[0]) == CellState.FREE:
+            out.append((n, index.get(tuple(n.tolist()))))
+    return out
+
+
 def start_variants(grid: HexGrid, cells: np.ndarray) -> list[np.ndarray]:
     """The cell lists the smoother may use for a grid path (N, 2), N >= 2: the path itself, then
     the path with a start-corner cell inserted after the start cell (each free neighbour of both
     c0 and c1 that is not on the path; see the module doc)."""
     c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    out = [c]
-    d = int(direction_between(c[:1], c[1:2])[0])
-    on_path = {tuple(x) for x in c.tolist()}
-    for side in (1, -1):
-        n = c[0] + DIRECTIONS[(d + side) % 6]
-        if tuple(n.tolist()) in on_path or int(grid.state(n[None, :])[0]) != CellState.FREE:
-            continue
-        out.append(np.concatenate([c[:1], n[None, :], c[1:]]))
-    return out
+    return [c] + [np.concatenate([c[:1], n[None, :], c[1:]]) for n, on in _corner_cells(grid, c) if on is None]
 
 
 def blocked_prefix_length(
@@ -83,10 +88,22 @@ def blocked_prefix_length(
 ) -> tuple[int | None, int]:
     """Length (cells) of the shortest prefix of the grid path ``cells`` (N, 2) that neither the
     plain cells nor a start-corner variant (when ``start_corner``) can drive from ``start_pose``,
-    None when one drives all of it; and the number of smoother runs."""
+    None when one drives all of it; and the number of smoother runs.
+
+    Monotone: an extension of the path is blocked at the same length or earlier. (A corner cell
+    that the path itself visits at index i gives no variant; a prefix shorter than i + 1 cells,
+    which would have it, is never called blocked on that account.)
+    """
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     worst = 0
     runs = 0
-    variants = start_variants(grid, cells) if start_corner else [np.asarray(cells, dtype=np.int64)]
+    variants = [c]
+    if start_corner:
+        for n, on in _corner_cells(grid, c):
+            if on is None:
+                variants.append(np.concatenate([c[:1], n[None, :], c[1:]]))
+            else:
+                worst = max(worst, on + 1)
     for k, variant in enumerate(variants):
         runs += 1
         j = first_blocked_portal(grid.layout, variant, r_min, start_pose=start_pose)
