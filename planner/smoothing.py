@@ -62,8 +62,9 @@ class SmoothResult:
     """Outcome of :func:`smooth`.
 
     ``path`` is the smooth path when ``ok``; otherwise ``reason`` says why and
-    ``failed_cell`` / ``failed_portal`` name where the smoother dead-ended (portal j joins cells
-    j and j+1; ``failed_portal`` is None when the failure is not at a portal). ``bending_energy``
+    ``failed_cell`` / ``failed_portal`` name where the smoother dead-ended (the furthest dead end
+    of its DP passes; portal j joins cells j and j+1; ``failed_portal`` is None when the failure
+    is not at a portal). ``bending_energy``
     is sum(k^2 L) (1/m), ``median_abs_kappa`` the length-weighted median of |k| (1/m) and
     ``max_abs_kappa`` its maximum; ``passes`` the number of DP passes run; ``end_extension``
     the length (m) of the final straight piece inside the goal cell (the last arc).
@@ -242,9 +243,8 @@ def _run_dp(
 ) -> tuple[SmoothResult | None, tuple]:
     """RibbonDP over a path of >= 2 cells, the passes in order until one succeeds.
 
-    Returns (failure SmoothResult, ()) or, for a dead end, (failure SmoothResult naming the last
-    pass's dead end, (furthest dead end of any pass,)), or (None, (body arcs, cost, end pose,
-    passes run)) in the frame's units.
+    Returns (failure SmoothResult, ()) or (None, (body arcs, cost, end pose, passes run)) in the
+    frame's units. A dead end names the furthest portal any pass dead-ended at.
     """
     corridor = fr.corridor
     chains = _start_chains(corridor, fr.p0, fr.th0)
@@ -271,10 +271,12 @@ def _run_dp(
         if status == _k.DEAD_END:
             furthest = max(furthest, int(fail))
     if status == _k.DEAD_END:
+        # the passes discretise differently, so each may dead-end elsewhere: report the furthest
+        # (every pass then fails on every path that begins with the cells up to it)
         return _failure(
-            f"no arc with |kappa| <= 1/r_min reaches portal {fail} (cells {fail} -> {fail + 1})",
-            int(fail), int(fail), n_run,
-        ), (furthest,)  # fmt: skip
+            f"no arc with |kappa| <= 1/r_min reaches portal {furthest} (cells {furthest} -> {furthest + 1})",
+            furthest, furthest, n_run,
+        ), ()  # fmt: skip
     if status == _k.NO_GOAL_STATE:
         return _failure(
             "no crossing of the last portal leads into the goal cell"
@@ -305,12 +307,8 @@ def first_blocked_portal(
     fr = _frame(layout, cells, r_min, start_pose, margin)
     if len(fr.cells) < 2:
         return None
-    fail, out = _run_dp(fr, None, 0.0, 0.0, passes)
-    if fail is None:
-        return None
-    # the passes discretise differently, so each may dead-end elsewhere: every pass fails on
-    # every path that begins with the cells up to the furthest of their dead ends
-    return int(out[0]) if out else int(fail.failed_portal)
+    fail, _ = _run_dp(fr, None, 0.0, 0.0, passes)
+    return None if fail is None else int(fail.failed_portal)
 
 
 def smooth(
