@@ -10,10 +10,12 @@ returned as OK.
 
 With a start yaw the vehicle starts at an exact pose, anywhere in its cell and up to 30 deg off the
 hex direction the search uses as its virtual history. Before the first search, every admissible
-start prefix (up to ``model.history_cells`` cells) is tested with the smoother from that exact pose
-(planner.start_prefixes) and the undrivable ones are forbidden, so the first search returns the
-minimum-cost admissible path among those whose first cells the pose can drive; its smooth path
-may clip one free start-corner cell (the grid path then lists it). When no such path exists but
+start prefix of up to max(``model.history_cells``, START_PREFIX_CELLS) cells is tested with the
+smoother from that exact pose (planner.start_prefixes) and the undrivable ones are forbidden, so
+the first search returns the minimum-cost admissible path among those whose first
+``model.history_cells`` cells the pose can drive and which traverse no forbidden window of a longer
+undrivable start prefix (module doc of planner.start_prefixes); its smooth path may clip one free
+start-corner cell (the grid path then lists it). When no such path exists but
 the unfiltered search finds one, the result is SMOOTHING_FAILED with a message beginning with
 :data:`NO_DRIVABLE_START`.
 """
@@ -39,6 +41,13 @@ from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
 from .start_prefixes import start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
+
+#: Start prefixes up to this many cells (at least the model's history) are tested from the exact
+#: start pose before the first search (planner.start_prefixes). Measured
+#: (tools/feasibility_finer.py, docs/benchmarks.md "start pose"): the 5-cell rules (c3, derived
+#: rho = 5) gain first-try certification up to 6 cells; beyond their history the filter is
+#: conservative (module doc of planner.start_prefixes).
+START_PREFIX_CELLS = 6
 
 #: Message prefix of the SMOOTHING_FAILED results whose start pose can drive no admissible grid
 #: path's first cells (planner.start_prefixes proves it; the unfiltered search found a path).
@@ -173,7 +182,10 @@ def plan(
     if s_yaw is not None and start_d is not None and mm.tracks_direction and start_c != goal_c and _is_free(grid, start_c):
         # only start along prefixes the exact start pose can drive (planner.start_prefixes)
         t = time.perf_counter()
-        pre = start_prefixes(grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min)
+        pre = start_prefixes(
+            grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
+            depth=START_PREFIX_CELLS,
+        )  # fmt: skip
         timing["start_prefixes"] = time.perf_counter() - t
         forbidden.extend(pre.forbidden)
     n_prefix_forbidden = len(forbidden)

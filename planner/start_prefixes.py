@@ -27,6 +27,13 @@ prefix (possible with a minimised automaton, which merges equivalent histories) 
 but counted in ``shared``, and left to plan()'s re-search. Outside the tree, a path that reaches
 the same lifted state later (re-entering the start cell along the same cells, or, with a
 minimised automaton, arriving in an equivalent history) is excluded too.
+
+The tree may go deeper than H = ``model.history_cells`` cells (``depth``): a start pose up to 30
+deg off its hex direction can make a turn 5-8 cells out undrivable. A lifted state then no longer
+pins the path's start, so an undrivable prefix of more than H cells is forbidden as the full
+window of its last H cells, as plan()'s re-search does: conservative, it also excludes any path
+that traverses those H cells later without beginning with the prefix (within the tree the same
+``shared`` check applies).
 """
 
 from __future__ import annotations
@@ -123,17 +130,22 @@ def start_prefixes(
     r_min: float,
     *,
     start_corner: bool = True,
+    depth: int | None = None,
 ) -> StartPrefixes:
     """Test the admissible start prefixes from ``start`` (cell (q, r)) with the smoother from the
     exact ``start_pose`` (x, y, yaw in m and rad, inside the start cell), ``model`` from its
     ``start_state`` (e.g. ``model.start_state_with_heading(d)``), ``r_min`` (m); ``start_corner``
-    False tests the plain cells only (no start-corner variants; for measurements).
+    False tests the plain cells only (no start-corner variants; for measurements); ``depth``
+    the longest prefix tested (cells, default and at least ``model.history_cells`` = H). An
+    undrivable prefix of more than H cells is forbidden as the full window of its last H cells
+    (conservative, see the module doc).
 
     Returns the :class:`StartPrefixes`. The start cell must be free (the caller checks it).
     """
     t0 = time.perf_counter()
     layout = grid.layout
-    depth = model.history_cells
+    history = model.history_cells
+    depth = history if depth is None else max(int(depth), history)
     ns = model.next_state
     pose = (float(start_pose[0]), float(start_pose[1]), float(start_pose[2]))
     calls = 0
@@ -190,7 +202,18 @@ def start_prefixes(
     drivable_states = {node_state[n] for n in drivable_nodes}
     forbidden, shared = [], []
     for pre in failing:
-        (shared if node_state[pre] in drivable_states else forbidden).append(np.array(pre, dtype=np.int64))
+        if len(pre) <= history:
+            lifted = {node_state[pre]}
+            window = np.array(pre, dtype=np.int64)
+        else:
+            # as planner.search forbids a full window: every state after its last H cells
+            window = np.array(pre[-history:], dtype=np.int64)
+            states = np.arange(model.n_states)
+            for d in direction_between(window[:-1], window[1:]):
+                states = ns[states, int(d)]
+                states = states[states >= 0]
+            lifted = {(pre[-1], int(a)) for a in np.unique(states)}
+        (shared if lifted & drivable_states else forbidden).append(window)
     first = len({n[:2] for n in drivable_nodes})
     return StartPrefixes(tuple(forbidden), tuple(shared), len(drivable_nodes), first, calls, time.perf_counter() - t0)
 

@@ -276,3 +276,48 @@ def test_without_a_yaw_nothing_changes():
     res = plan(g, Pose(0.3, -0.2, None), (9, 4), r_min=C3_RATIO)
     assert res.ok and "start_prefixes" not in res.timing
     assert c3_model().history_cells == 4
+
+
+@pytest.mark.parametrize("rho", [C3_RATIO, 5.0])
+def test_deeper_filter_rejects_no_drivable_prefix(rho):
+    # beyond the history, undrivable prefixes are forbidden as the window of their last H cells
+    model = auto_model(rho)
+    H, depth = model.history_cells, model.history_cells + 2
+    g = _open_grid()
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        pose = _pose_in(g, (0, 0), rng)
+        d0 = int(g.layout.nearest_direction(pose[2]))
+        a0 = model.start_state_with_heading(d0)
+        pre = start_prefixes(g, (0, 0), pose, model, a0, rho, depth=depth)
+        assert all(len(f) <= H for f in pre.forbidden)
+        windows = [tuple(map(tuple, f.tolist())) for f in pre.forbidden]
+        # brute force over every prefix up to `depth` cells
+        prefixes = []
+
+        def walk(cells, a):
+            if len(cells) >= 2:
+                prefixes.append(tuple(cells))
+            if len(cells) == depth:
+                return
+            for d in range(6):
+                b = int(model.next_state[a, d])
+                nxt = (cells[-1][0] + int(DIRECTIONS[d, 0]), cells[-1][1] + int(DIRECTIONS[d, 1]))
+                if b >= 0 and nxt not in cells:
+                    walk([*cells, nxt], b)
+
+        walk([(0, 0)], a0)
+
+        def hit(cells):
+            # a forbidden start prefix (fewer than H cells) or a full window anywhere in the cells
+            for w in windows:
+                if len(w) < H and cells[: len(w)] == w:
+                    return True
+                if len(w) == H and any(cells[k : k + H] == w for k in range(len(cells) - H + 1)):
+                    return True
+            return False
+
+        for cells in prefixes:
+            n, _ = blocked_prefix_length(g, np.array(cells), rho, pose)
+            if n is None:
+                assert not hit(cells), cells  # a drivable prefix is never rejected
