@@ -130,6 +130,17 @@ def _directions_of(cells: np.ndarray) -> np.ndarray:
     return match.argmax(axis=1).astype(np.int64)
 
 
+def states_after_window(model: MotionModel, directions: Sequence[int]) -> np.ndarray:
+    """Every automaton state a path can be in right after the steps ``directions``, whatever came
+    before (sorted, unique; empty when no state admits them). One label can have several states:
+    a derived model's strict-start copy of an interior state, the state after a start heading."""
+    states = np.arange(model.n_states)
+    for d in directions:
+        states = model.next_state[states, int(d)]
+        states = states[states >= 0]
+    return np.unique(states)
+
+
 def _forbidden_states(
     grid: HexGrid, model: MotionModel, forbidden: Sequence, start: tuple[int, int], start_state: int
 ) -> list[tuple[int, int]]:
@@ -157,14 +168,8 @@ def _forbidden_states(
                 )
             states = np.array([model.run(directions, start_state)[0]])
         else:
-            # a full window: every state a path can be in after it, whatever came before (one
-            # label can have several states: a derived model's strict-start copy of an interior
-            # state, the state after a start heading)
-            states = np.arange(model.n_states)
-            for d in directions:
-                states = model.next_state[states, int(d)]
-                states = states[states >= 0]
-            states = np.unique(states)
+            # a full window: every state a path can be in after it, whatever came before
+            states = states_after_window(model, directions)
         if not grid.in_storage(cells[-1:])[0]:
             continue
         flat = int(grid.flat_index(cells[-1:])[0])
@@ -355,7 +360,8 @@ def search(
     virtual straight history in that direction; ``goal_direction`` requires the last step to go
     in that direction. ``model`` is "c3", "unconstrained" or a MotionModel (then ``cost_table`` is
     not used). ``forbidden`` lists cell windows (``model.history_cells`` cells, or fewer beginning
-    at the start) whose lifted state the path must not use. ``trace`` adds a SearchTrace.
+    at the start) whose lifted state the path must not use (a full window: no state a path can
+    be in right after it, :func:`states_after_window`). ``trace`` adds a SearchTrace.
 
     Returns a SearchResult; status OK, START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED,
     GOAL_OCCUPIED, NO_VALID_PATH, TIMEOUT or INVALID_INPUT. Never raises for such failures.

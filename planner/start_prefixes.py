@@ -46,6 +46,7 @@ import numpy as np
 from hexgrid import DIRECTIONS, CellState, HexGrid, direction_between
 
 from .motion_model import MotionModel
+from .search import states_after_window
 from .smoothing import first_blocked_portal
 
 
@@ -208,11 +209,8 @@ def start_prefixes(
         else:
             # as planner.search forbids a full window: every state after its last H cells
             window = np.array(pre[-history:], dtype=np.int64)
-            states = np.arange(model.n_states)
-            for d in direction_between(window[:-1], window[1:]):
-                states = ns[states, int(d)]
-                states = states[states >= 0]
-            lifted = {(pre[-1], int(a)) for a in np.unique(states)}
+            states = states_after_window(model, direction_between(window[:-1], window[1:]))
+            lifted = {(pre[-1], int(a)) for a in states}
         (shared if lifted & drivable_states else forbidden).append(window)
     first = len({n[:2] for n in drivable_nodes})
     return StartPrefixes(tuple(forbidden), tuple(shared), len(drivable_nodes), first, calls, time.perf_counter() - t0)
