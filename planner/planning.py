@@ -10,13 +10,13 @@ returned as OK.
 
 With a start yaw the vehicle starts at an exact pose, anywhere in its cell and up to 30 deg off the
 hex direction the search uses as its virtual history. Before the first search, every admissible
-start prefix of up to max(``model.history_cells``, START_PREFIX_CELLS) cells is tested with the
-smoother from that exact pose (planner.start_prefixes) and the undrivable ones are forbidden, so
-the first search returns the minimum-cost admissible path among those whose first
-``model.history_cells`` cells the pose can drive and which traverse no forbidden window of a longer
-undrivable start prefix (module doc of planner.start_prefixes); its smooth path may clip one free
-start-corner cell (the grid path then lists it). When no such path exists but
-the unfiltered search finds one, the result is SMOOTHING_FAILED with a message beginning with
+start prefix of up to ``model.history_cells`` cells (START_PREFIX_CELLS above the c3 ratio) is
+tested with the smoother from that exact pose (planner.start_prefixes) and the undrivable ones are
+forbidden, so the first search returns the minimum-cost admissible path among those whose first
+``model.history_cells`` cells the pose can drive and which traverse no forbidden window of a
+longer undrivable start prefix (module doc of planner.start_prefixes); its smooth path may clip
+one free start-corner cell (the grid path then lists it). When no such path exists but the
+unfiltered search finds one, the result is SMOOTHING_FAILED with a message beginning with
 :data:`NO_DRIVABLE_START`.
 """
 
@@ -35,6 +35,7 @@ from .certificate import ObstacleDistance, certify
 from .derived_model import auto_model
 from .errors import PlannerError
 from .motion_model import MotionModel, c3_model, unconstrained_model
+from .primitive_costs import C3_RATIO
 from .results import Endpoint, PlanResult, Pose, Status
 from .search import grid_path_of, search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
@@ -42,11 +43,12 @@ from .start_prefixes import start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
 
-#: Start prefixes up to this many cells (at least the model's history) are tested from the exact
-#: start pose before the first search (planner.start_prefixes). Measured
-#: (tools/feasibility_finer.py, docs/benchmarks.md "start pose"): the 5-cell rules (c3, derived
-#: rho = 5) gain first-try certification up to 6 cells; beyond their history the filter is
-#: conservative (module doc of planner.start_prefixes).
+#: With r_min / r_c above the c3 ratio, start prefixes up to this many cells (at least the model's
+#: history) are tested from the exact start pose before the first search (planner.start_prefixes;
+#: beyond the history the filter is conservative, see its module doc); at or below it, up to the
+#: history. Measured (tools/feasibility_finer.py, docs/benchmarks.md "start pose"): derived rho = 5
+#: (5-cell windows) certifies 93.5 % first try at 4 cells and 98.4 % at 6; c3 99.8 % at 4 cells
+#: and 100 % at 6, for three times the filter's cost.
 START_PREFIX_CELLS = 6
 
 #: Message prefix of the SMOOTHING_FAILED results whose start pose can drive no admissible grid
@@ -184,7 +186,7 @@ def plan(
         t = time.perf_counter()
         pre = start_prefixes(
             grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
-            depth=START_PREFIX_CELLS,
+            depth=START_PREFIX_CELLS if r_min / layout.r_c > C3_RATIO else None,
         )  # fmt: skip
         timing["start_prefixes"] = time.perf_counter() - t
         forbidden.extend(pre.forbidden)
