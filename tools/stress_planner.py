@@ -7,7 +7,8 @@ certified path, or OK with a path whose certificate is ok and which passes indep
 (:func:`check_result`): every grid-path cell free and consecutive cells neighbours, the first and
 last cells the start and goal, the sampled curvature within 1/r_min, the samples continuous (step
 <= 2 x spacing), and the input grid unmodified. Prints the outcome counts and the
-SMOOTHING_FAILED rate among instances where the first search found a grid path; exits 1 on any
+SMOOTHING_FAILED rate among instances where the first search found a grid path (and how many of
+those are starts that can drive no admissible path, NO_DRIVABLE_START); exits 1 on any
 violated invariant. ``tests/robustness/test_planner_invariants.py`` runs the same generator on a
 few hundred small instances.
 """
@@ -26,6 +27,7 @@ import numpy as np
 
 from hexgrid import CellState, HexGrid, Layout, hex_distance
 from planner import Pose, Status, plan
+from planner.planning import NO_DRIVABLE_START
 
 #: r_min / r_c range of the c3 model (design.md section 4): the instances stay within it.
 RATIO_RANGE = (1.0, 3.329)
@@ -114,7 +116,7 @@ def run(instances: int, seed: int, max_side: int = 24) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     counts: collections.Counter[str] = collections.Counter()
     violations: list[str] = []
-    searched_ok = smoothing_failed = researched = 0
+    searched_ok = smoothing_failed = no_start = researched = 0
     t0 = time.perf_counter()
     for k in range(instances):
         inst = random_instance(rng, max_side)
@@ -126,9 +128,11 @@ def run(instances: int, seed: int, max_side: int = 24) -> dict[str, Any]:
         if result.status is Status.OK or result.status is Status.SMOOTHING_FAILED:
             searched_ok += 1
             smoothing_failed += result.status is Status.SMOOTHING_FAILED
+            no_start += result.message.startswith(NO_DRIVABLE_START)
             researched += result.research_attempts > 0
     return {"counts": dict(counts), "violations": violations, "searched_ok": searched_ok,
-            "smoothing_failed": smoothing_failed, "researched": researched, "seconds": time.perf_counter() - t0}
+            "smoothing_failed": smoothing_failed, "no_drivable_start": no_start, "researched": researched,
+            "seconds": time.perf_counter() - t0}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,7 +149,11 @@ def main(argv: list[str] | None = None) -> int:
     print("| status | count |\n| --- | ---: |")
     for k, v in sorted(r["counts"].items(), key=lambda kv: -kv[1]):
         print(f"| {k} | {v} |")
-    print(f"\nsearch found a grid path: {n}; SMOOTHING_FAILED among them: {r['smoothing_failed']} ({100 * rate:.2f} %); "
+    nd = r["no_drivable_start"]
+    other = r["smoothing_failed"] - nd
+    print(f"\nsearch found a grid path: {n}; SMOOTHING_FAILED among them: {r['smoothing_failed']} ({100 * rate:.2f} %), "
+          f"of which the start pose can drive no admissible path's first cells ({NO_DRIVABLE_START}): {nd}; "
+          f"other SMOOTHING_FAILED: {other} ({100 * other / max(n - nd, 1):.2f} % of the rest); "
           f"solved only after re-search: {r['researched']}")
     print(f"invariant violations: {len(r['violations'])}")
     for v in r["violations"][:20]:
