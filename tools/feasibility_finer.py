@@ -8,6 +8,13 @@ so that finer cells see wider gaps), random free start and goal; plan() with mod
 searched grid path was certified (attempts == 0), plans that needed a re-search, and failures.
 Baseline: the unconstrained search (any adjacent step) on the same instances, same process,
 whose paths the smoother certifies far less often.
+
+Start: the start cell's centre heading along the first step (default), a random yaw at the
+centre (``--yaw``), or a random point of the cell and a random yaw (``--start-pose``); "no
+drivable start" counts the failures where the start pose can drive no admissible path's first
+cells (planner.planning.NO_DRIVABLE_START), and the first-try rate is also given without them.
+``--classify`` instead says why the unfiltered first path fails from a random start pose
+(:func:`classify`), on open and random maps.
 """
 
 from __future__ import annotations
