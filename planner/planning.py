@@ -48,7 +48,7 @@ EndpointSpec = Hex | Pose | Sequence[int]
 #: beyond the history the filter is conservative, see its module doc); at or below it, up to the
 #: history. Measured (tools/feasibility_finer.py, docs/benchmarks.md "start pose"): derived rho = 5
 #: (5-cell windows) certifies 93.5 % first try at 4 cells and 98.4 % at 6; c3 99.8 % at 4 cells
-#: and 100 % at 6, for three times the filter's cost.
+#: and 100 % at 6, for 2-3.5 times the filter's cost.
 START_PREFIX_CELLS = 6
 
 #: Message prefix of the SMOOTHING_FAILED results whose start pose can drive no admissible grid
@@ -248,10 +248,15 @@ def plan(
                 break
         timing["smooth"] += time.perf_counter() - t
         if not sm.ok:
-            plain = tried[0]
-            last_reason = plain.reason
-            # the first cell the smoother could not reach; a goal-yaw failure blames the goal cell
-            blocked = len(cells) - 1 if plain.failed_portal is None else min(plain.failed_portal + 1, len(cells) - 1)
+            last_reason = tried[0].reason
+            # the first cell the smoother could not reach (the furthest over the variants; a
+            # corner variant has one more cell before the path's cell 1); a goal-yaw failure
+            # blames the goal cell
+            blocked = max(
+                len(cells) - 1 if r.failed_portal is None
+                else min(r.failed_portal + 1 if k == 0 else max(1, r.failed_portal), len(cells) - 1)
+                for k, r in enumerate(tried)
+            )  # fmt: skip
             forbidden.append(_window_before(cells, blocked, history))
             continue
         if smoothed is not variants[0]:
