@@ -110,6 +110,13 @@ def test_vertex_pointing_pose_plans_a_certified_path():
     assert (res.smooth.x[0], res.smooth.y[0], res.smooth.yaw[0]) == pytest.approx((start.x, start.y, 0.0), abs=1e-9)
     assert res.certificate.ok and res.certificate.max_abs_kappa <= 1 / r_min * (1 + 1e-9)
     assert "start_prefixes" in res.timing
+    # the pose cannot enter (1, 0) directly (it would have to pass below the shared vertex) nor
+    # drive on into row 1 from (0, 1): the path clips the start-corner cell (0, 1) on its way
+    # to (1, 0), and the certificate covers the cells it lists
+    cells = res.search.path.cells
+    assert cells[:3].tolist() == [[0, 0], [0, 1], [1, 0]] and res.search.path.turns[0] == -2
+    cert = certify(res.smooth, g.layout, cells, r_min, start_pose=(start.x, start.y, 0.0))
+    assert cert.ok, cert.reasons
 
 
 def test_no_drivable_start_is_a_specific_failure():
