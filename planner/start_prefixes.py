@@ -6,8 +6,8 @@ yaw, up to 30 deg off that direction, and often cannot enter the first cells the
 This module tests the admissible start prefixes with the smoother itself, before the search:
 
 * the prefix tree: every sequence of free cells from the start cell that the motion model admits
-  from the start state, up to ``model.history_cells`` cells (a longer prefix is no longer one
-  lifted state the search can forbid);
+  from the start state, up to ``model.history_cells`` cells (the longest prefix that is still one
+  lifted state the search can forbid; deeper: see below);
 * a prefix is drivable when RibbonDP from the exact pose crosses all its portals
   (planner.smoothing.first_blocked_portal). This is monotone: when it fails at portal j, every
   path beginning with the prefix's first j + 2 cells fails there too, so the tree is pruned at
@@ -54,8 +54,9 @@ from .smoothing import first_blocked_portal
 class StartPrefixes:
     """Outcome of :func:`start_prefixes`.
 
-    ``forbidden``: the minimal undrivable prefixes as cell arrays (k, 2), k <= history cells,
-    beginning at the start cell (pass them to ``search(forbidden=...)``); ``shared``: the
+    ``forbidden``: cell windows (k, 2), k <= history cells, to pass to ``search(forbidden=...)``:
+    the minimal undrivable prefixes (beginning at the start cell), and for an undrivable prefix
+    longer than the history the window of its last history cells; ``shared``: the
     undrivable prefixes left out of ``forbidden`` because a drivable prefix reaches the same
     lifted state; ``drivable``: how many tree nodes (prefixes of >= 2 cells) are drivable;
     ``first_steps_drivable``: how many first steps lead to a drivable 2-cell prefix (0: the pose
