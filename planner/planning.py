@@ -181,7 +181,8 @@ def plan(
 
     forbidden: list[np.ndarray] = []
     pre = None
-    if s_yaw is not None and start_d is not None and mm.tracks_direction and start_c != goal_c and _is_free(grid, start_c):
+    with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
+    if with_pose and start_c != goal_c and _is_free(grid, start_c):
         # only start along prefixes the exact start pose can drive (planner.start_prefixes)
         t = time.perf_counter()
         pre = start_prefixes(
@@ -214,11 +215,11 @@ def plan(
                     why = (
                         f"from the start pose {pose} no first step the model admits can be driven inside free cells"
                         if pre.first_steps_drivable == 0
-                        else f"every admissible grid path begins with cells the vehicle cannot drive from its start pose {pose}"
+                        else "every admissible grid path begins with cells the vehicle cannot drive from its "
+                        f"start pose {pose}"
                     )
-                    return result(
-                        Status.SMOOTHING_FAILED, f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m", start_ep, goal_ep, sres
-                    )
+                    msg = f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m"
+                    return result(Status.SMOOTHING_FAILED, msg, start_ep, goal_ep, sres)
             if attempt == 0:
                 return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
             return result(

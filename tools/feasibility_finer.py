@@ -63,7 +63,8 @@ def start_pose(rng: np.random.Generator, grid: HexGrid, cell: tuple[int, int]) -
     """A random point of the cell's disc of radius 0.8 r_c (as tools.stress_planner) and a random yaw."""
     centre = grid.layout.cell_to_world(np.array([cell]))[0]
     ang, rad = rng.uniform(0, 2 * np.pi), grid.layout.r_c * 0.8 * np.sqrt(rng.uniform())
-    return Pose(float(centre[0] + rad * np.cos(ang)), float(centre[1] + rad * np.sin(ang)), float(rng.uniform(-np.pi, np.pi)))
+    yaw = float(rng.uniform(-np.pi, np.pi))
+    return Pose(float(centre[0] + rad * np.cos(ang)), float(centre[1] + rad * np.sin(ang)), yaw)
 
 
 def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = False, point: bool = False) -> dict:
@@ -146,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--baseline", action="store_true", help="also run the unconstrained search")
-    ap.add_argument("--yaw", action="store_true", help="random start yaw at the cell centre (else heading along the first step)")
+    ap.add_argument("--yaw", action="store_true",
+                    help="random start yaw at the cell centre (else heading along the first step)")
     ap.add_argument("--start-pose", action="store_true", help="random start point in the start cell and random yaw")
     ap.add_argument("--failures", action="store_true", help="print the failure messages")
     ap.add_argument("--classify", action="store_true",
@@ -160,10 +162,11 @@ def main(argv: list[str] | None = None) -> int:
         for rho in args.rho:
             for open_map in (True, False):
                 c = classify(rho, args.instances, args.size, args.seed, auto_model(rho), open_map)
-                print(f"| {rho:g} | {'open' if open_map else 'random'} | " + " | ".join(str(c[k]) for k in CLASSES) + " |",
-                      flush=True)
+                row = " | ".join(str(c[k]) for k in CLASSES)
+                print(f"| {rho:g} | {'open' if open_map else 'random'} | {row} |", flush=True)
         return 0
-    start = "random point and yaw" if args.start_pose else "centre, random yaw" if args.yaw else "centre, free (along the first step)"
+    start = ("random point and yaw" if args.start_pose else "centre, random yaw" if args.yaw
+             else "centre, free (along the first step)")
     print(f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}, start {start}")
     print("| rho | model | states | with a path | certified first try | re-searched | failed | no drivable start | "
           "first try, drivable start | median plan ms | median cells | median expansions/s | median start-prefix ms |")

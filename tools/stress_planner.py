@@ -151,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {k} | {v} |")
     nd = r["no_drivable_start"]
     other = r["smoothing_failed"] - nd
-    print(f"\nsearch found a grid path: {n}; SMOOTHING_FAILED among them: {r['smoothing_failed']} ({100 * rate:.2f} %), "
+    print(f"\nsearch found a grid path: {n}; "
+          f"SMOOTHING_FAILED among them: {r['smoothing_failed']} ({100 * rate:.2f} %), "
           f"of which the start pose can drive no admissible path's first cells ({NO_DRIVABLE_START}): {nd}; "
           f"other SMOOTHING_FAILED: {other} ({100 * other / max(n - nd, 1):.2f} % of the rest); "
           f"solved only after re-search: {r['researched']}")

@@ -36,7 +36,8 @@ def _open_grid(size: int = 24, r_c: float = 1.0, occupied=(), states: np.ndarray
 def _pose_in(grid: HexGrid, cell, rng: np.random.Generator) -> tuple[float, float, float]:
     centre = grid.layout.cell_to_world(np.array([cell]))[0]
     ang, rad = rng.uniform(0, 2 * math.pi), 0.8 * grid.layout.r_c * math.sqrt(rng.uniform())
-    return float(centre[0] + rad * math.cos(ang)), float(centre[1] + rad * math.sin(ang)), float(rng.uniform(-math.pi, math.pi))
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    return float(centre[0] + rad * math.cos(ang)), float(centre[1] + rad * math.sin(ang)), yaw
 
 
 def _all_prefixes(grid: HexGrid, start, model, a0):
@@ -260,7 +261,8 @@ def test_start_corner_variants():
     g = _open_grid()
     cells = np.array([[0, 0], [1, 0], [2, 0]])
     v = start_variants(g, cells)
-    assert [x.tolist() for x in v] == [cells.tolist(), [[0, 0], [0, 1], [1, 0], [2, 0]], [[0, 0], [1, -1], [1, 0], [2, 0]]]
+    corners = [[[0, 0], [0, 1], [1, 0], [2, 0]], [[0, 0], [1, -1], [1, 0], [2, 0]]]
+    assert [x.tolist() for x in v] == [cells.tolist(), *corners]
     g = _open_grid(occupied=[(0, 1)])
     assert [x.tolist() for x in start_variants(g, cells)] == [cells.tolist(), [[0, 0], [1, -1], [1, 0], [2, 0]]]
 
