@@ -7,27 +7,53 @@ smoother dead-ends on a grid path the lifted state where it failed (the window o
 ``model.history_cells`` cells ending at the first cell it could not reach) is forbidden and the
 search runs again, at most ``max_research`` times. A path whose certificate fails is never
 returned as OK.
+
+With a start yaw the vehicle starts at an exact pose, anywhere in its cell and up to 30 deg off the
+hex direction the search uses as its virtual history. Before the first search, every admissible
+start prefix of up to ``model.history_cells`` cells (START_PREFIX_CELLS above the c3 ratio) is
+tested with the smoother from that exact pose (planner.start_prefixes) and the undrivable ones are
+forbidden, so the first search returns the minimum-cost admissible path among those whose first
+``model.history_cells`` cells the pose can drive and which traverse no forbidden window of a
+longer undrivable start prefix (module doc of planner.start_prefixes); its smooth path may clip
+one free start-corner cell (the grid path then lists it). When no such path exists but the
+unfiltered search finds one, the result is SMOOTHING_FAILED with a message beginning with
+:data:`NO_DRIVABLE_START`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from hexgrid import Hex, HexGrid
+from hexgrid import CellState, Hex, HexGrid
 
 from .certificate import ObstacleDistance, certify
 from .derived_model import auto_model
 from .errors import PlannerError
 from .motion_model import MotionModel, c3_model, unconstrained_model
+from .primitive_costs import C3_RATIO
 from .results import Endpoint, PlanResult, Pose, Status
-from .search import search
+from .search import grid_path_of, search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
+from .start_prefixes import start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
+
+#: With r_min / r_c above the c3 ratio, start prefixes up to this many cells (at least the model's
+#: history) are tested from the exact start pose before the first search (planner.start_prefixes;
+#: beyond the history the filter is conservative, see its module doc); at or below it, up to the
+#: history. Measured (tools/feasibility_finer.py, docs/benchmarks.md "start pose"): derived rho = 5
+#: (5-cell windows) certifies 93.5 % first try at 4 cells and 98.4 % at 6; c3 99.8 % at 4 cells
+#: and 100 % at 6, for 2-3.5 times the filter's cost.
+START_PREFIX_CELLS = 6
+
+#: Message prefix of the SMOOTHING_FAILED results whose start pose can drive no admissible grid
+#: path's first cells (planner.start_prefixes proves it; the unfiltered search found a path).
+NO_DRIVABLE_START = "no drivable start"
 
 
 class _BadInput(Exception):
@@ -89,8 +115,13 @@ def plan(
     c3 for r_min / r_c <= 3.329 and a derived window rule above (planner.derived_model; a ratio
     too large for any rule is INVALID_INPUT). The remaining keywords go to planner.search.search (``timeout_s`` is the budget of each search).
 
+    With a start yaw the first search only uses start prefixes the exact start pose can drive
+    (module doc; ``timing["start_prefixes"]`` is the cost of that test), and the smooth path may
+    clip a free start-corner cell, which the returned grid path then includes.
+
     Returns a PlanResult: OK with the grid path, smooth path and an ok certificate; a search
-    failure code; SMOOTHING_FAILED when no grid path could be smoothed within ``max_research``
+    failure code; SMOOTHING_FAILED when the start pose can drive no admissible path's first cells
+    (message beginning with NO_DRIVABLE_START) or no grid path could be smoothed within ``max_research``
     re-searches (or a certificate failed); INVALID_INPUT for bad arguments. Never raises for
     these.
     """
@@ -124,9 +155,15 @@ def plan(
             except PlannerError as exc:
                 raise _BadInput(str(exc)) from None
         if isinstance(model, MotionModel):
-            history = model.history_cells
+            mm = model
+        elif model == "unconstrained":
+            mm = unconstrained_model()
         else:
-            history = (unconstrained_model() if model == "unconstrained" else c3_model()).history_cells
+            try:
+                mm = c3_model(cost_table)
+            except PlannerError:
+                mm = c3_model()  # the search reports the bad cost table
+        history = mm.history_cells
     except _BadInput as exc:
         return result(Status.INVALID_INPUT, str(exc))
 
@@ -136,7 +173,25 @@ def plan(
     start_ep = Endpoint(start_c, start_d, start_pose)
     goal_ep = Endpoint(goal_c, goal_d, goal_pose)
 
+    if start_pose is not None:
+        p0 = (start_pose.x, start_pose.y)
+    else:
+        centre = layout.cell_to_world(np.array([start_c]))[0]
+        p0 = (float(centre[0]), float(centre[1]))
+
     forbidden: list[np.ndarray] = []
+    pre = None
+    with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
+    if with_pose and start_c != goal_c and _is_free(grid, start_c):
+        # only start along prefixes the exact start pose can drive (planner.start_prefixes)
+        t = time.perf_counter()
+        pre = start_prefixes(
+            grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
+            depth=START_PREFIX_CELLS if r_min / layout.r_c > C3_RATIO else None,
+        )  # fmt: skip
+        timing["start_prefixes"] = time.perf_counter() - t
+        forbidden.extend(pre.forbidden)
+    n_prefix_forbidden = len(forbidden)
     last_reason = ""
     sres = None
     for attempt in range(max_research + 1):
@@ -148,6 +203,23 @@ def plan(
         )  # fmt: skip
         timing["search"] += time.perf_counter() - t
         if sres.status is not Status.OK:
+            if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
+                t = time.perf_counter()
+                free_start = search(
+                    grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+                    cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+                )  # fmt: skip
+                timing["search"] += time.perf_counter() - t
+                if free_start.status is Status.OK:
+                    pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
+                    why = (
+                        f"from the start pose {pose} no first step the model admits can be driven inside free cells"
+                        if pre.first_steps_drivable == 0
+                        else "every admissible grid path begins with cells the vehicle cannot drive from its "
+                        f"start pose {pose}"
+                    )
+                    msg = f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m"
+                    return result(Status.SMOOTHING_FAILED, msg, start_ep, goal_ep, sres)
             if attempt == 0:
                 return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
             return result(
@@ -156,11 +228,6 @@ def plan(
                 start_ep, goal_ep, sres, attempts=attempt,
             )
         cells = sres.path.cells
-        centre = layout.cell_to_world(cells[:1])[0]
-        if start_pose is not None:
-            p0 = (start_pose.x, start_pose.y)
-        else:
-            p0 = (float(centre[0]), float(centre[1]))
         if s_yaw is not None:
             yaw0 = float(s_yaw)
         elif len(cells) > 1:
@@ -168,20 +235,36 @@ def plan(
         else:
             yaw0 = layout.rotation
         t = time.perf_counter()
-        sm = smooth(
-            layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-            goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
-        )  # fmt: skip
+        # the plain cells, else (with a start yaw, as in the filter) the path clipping a
+        # start-corner cell (planner.start_prefixes)
+        variants = start_variants(grid, cells) if pre is not None and len(cells) > 1 else [cells]
+        tried = []
+        for smoothed in variants:
+            sm = smooth(
+                layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+                goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
+            )  # fmt: skip
+            tried.append(sm)
+            if sm.ok:
+                break
         timing["smooth"] += time.perf_counter() - t
         if not sm.ok:
-            last_reason = sm.reason
-            # the first cell the smoother could not reach; a goal-yaw failure blames the goal cell
-            blocked = len(cells) - 1 if sm.failed_portal is None else min(sm.failed_portal + 1, len(cells) - 1)
+            last_reason = tried[0].reason
+            # the first cell the smoother could not reach (the furthest over the variants; a
+            # corner variant has one more cell before the path's cell 1); a goal-yaw failure
+            # blames the goal cell
+            blocked = max(
+                len(cells) - 1 if r.failed_portal is None
+                else min(r.failed_portal + 1 if k == 0 else max(1, r.failed_portal), len(cells) - 1)
+                for k, r in enumerate(tried)
+            )  # fmt: skip
             forbidden.append(_window_before(cells, blocked, history))
             continue
+        if smoothed is not variants[0]:
+            sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
         t = time.perf_counter()
         cert = certify(
-            sm.path, layout, cells, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+            sm.path, layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
             goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
         )  # fmt: skip
         timing["certify"] += time.perf_counter() - t
@@ -196,3 +279,7 @@ def plan(
         f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
         start_ep, goal_ep, sres, attempts=max_research,
     )
+
+
+def _is_free(grid: HexGrid, cell: tuple[int, int]) -> bool:
+    return int(grid.state(np.array([cell]))[0]) == CellState.FREE
