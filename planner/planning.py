@@ -170,7 +170,6 @@ def plan(
     layout = grid.layout
     start_d = None if s_yaw is None else int(layout.nearest_direction(s_yaw))
     goal_d = None if g_yaw is None else int(layout.nearest_direction(g_yaw))
-    start_ep = Endpoint(start_c, start_d, start_pose)
     goal_ep = Endpoint(goal_c, goal_d, goal_pose)
 
     if start_pose is not None:
@@ -179,106 +178,120 @@ def plan(
         centre = layout.cell_to_world(np.array([start_c]))[0]
         p0 = (float(centre[0]), float(centre[1]))
 
-    forbidden: list[np.ndarray] = []
-    pre = None
-    with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
-    if with_pose and start_c != goal_c and _is_free(grid, start_c):
-        # only start along prefixes the exact start pose can drive (planner.start_prefixes)
-        t = time.perf_counter()
-        pre = start_prefixes(
-            grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
-            depth=START_PREFIX_CELLS if r_min / layout.r_c > C3_RATIO else None,
-        )  # fmt: skip
-        timing["start_prefixes"] = time.perf_counter() - t
-        forbidden.extend(pre.forbidden)
-    n_prefix_forbidden = len(forbidden)
-    last_reason = ""
-    sres = None
-    for attempt in range(max_research + 1):
-        t = time.perf_counter()
-        sres = search(
-            grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
-            cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
-            trace=trace, forbidden=forbidden,
-        )  # fmt: skip
-        timing["search"] += time.perf_counter() - t
-        if sres.status is not Status.OK:
-            if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
-                t = time.perf_counter()
-                free_start = search(
-                    grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
-                    cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+    def with_heading(start_d: int | None) -> PlanResult:
+        """Filter the start prefixes, search, smooth and certify with this virtual start heading."""
+        start_ep = Endpoint(start_c, start_d, start_pose)
+        forbidden: list[np.ndarray] = []
+        pre = None
+        with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
+        if with_pose and start_c != goal_c and _is_free(grid, start_c):
+            # only start along prefixes the exact start pose can drive (planner.start_prefixes)
+            t = time.perf_counter()
+            pre = start_prefixes(
+                grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
+                depth=START_PREFIX_CELLS if r_min / layout.r_c > C3_RATIO else None,
+            )  # fmt: skip
+            timing["start_prefixes"] = timing.get("start_prefixes", 0.0) + time.perf_counter() - t
+            forbidden.extend(pre.forbidden)
+        n_prefix_forbidden = len(forbidden)
+        last_reason = ""
+        sres = None
+        for attempt in range(max_research + 1):
+            t = time.perf_counter()
+            sres = search(
+                grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+                cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+                trace=trace, forbidden=forbidden,
+            )  # fmt: skip
+            timing["search"] += time.perf_counter() - t
+            if sres.status is not Status.OK:
+                if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
+                    t = time.perf_counter()
+                    free_start = search(
+                        grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+                        cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+                    )  # fmt: skip
+                    timing["search"] += time.perf_counter() - t
+                    if free_start.status is Status.OK:
+                        pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
+                        why = (
+                            f"from the start pose {pose} no first step the model admits can be driven inside free cells"
+                            if pre.first_steps_drivable == 0
+                            else "every admissible grid path begins with cells the vehicle cannot drive from its "
+                            f"start pose {pose}"
+                        )
+                        msg = f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m"
+                        return result(Status.SMOOTHING_FAILED, msg, start_ep, goal_ep, sres)
+                if attempt == 0:
+                    return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
+                return result(
+                    Status.SMOOTHING_FAILED,
+                    f"no smoothable grid path after {attempt} re-search(es); last smoother failure: {last_reason}",
+                    start_ep, goal_ep, sres, attempts=attempt,
+                )
+            cells = sres.path.cells
+            if s_yaw is not None:
+                yaw0 = float(s_yaw)
+            elif len(cells) > 1:
+                yaw0 = float(layout.direction_angle(int(sres.path.directions[0])))
+            else:
+                yaw0 = layout.rotation
+            t = time.perf_counter()
+            # the plain cells, else (with a start yaw, as in the filter) the path clipping a
+            # start-corner cell (planner.start_prefixes)
+            variants = start_variants(grid, cells) if pre is not None and len(cells) > 1 else [cells]
+            tried = []
+            for smoothed in variants:
+                sm = smooth(
+                    layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+                    goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
                 )  # fmt: skip
-                timing["search"] += time.perf_counter() - t
-                if free_start.status is Status.OK:
-                    pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
-                    why = (
-                        f"from the start pose {pose} no first step the model admits can be driven inside free cells"
-                        if pre.first_steps_drivable == 0
-                        else "every admissible grid path begins with cells the vehicle cannot drive from its "
-                        f"start pose {pose}"
-                    )
-                    msg = f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m"
-                    return result(Status.SMOOTHING_FAILED, msg, start_ep, goal_ep, sres)
-            if attempt == 0:
-                return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
-            return result(
-                Status.SMOOTHING_FAILED,
-                f"no smoothable grid path after {attempt} re-search(es); last smoother failure: {last_reason}",
-                start_ep, goal_ep, sres, attempts=attempt,
-            )
-        cells = sres.path.cells
-        if s_yaw is not None:
-            yaw0 = float(s_yaw)
-        elif len(cells) > 1:
-            yaw0 = float(layout.direction_angle(int(sres.path.directions[0])))
-        else:
-            yaw0 = layout.rotation
-        t = time.perf_counter()
-        # the plain cells, else (with a start yaw, as in the filter) the path clipping a
-        # start-corner cell (planner.start_prefixes)
-        variants = start_variants(grid, cells) if pre is not None and len(cells) > 1 else [cells]
-        tried = []
-        for smoothed in variants:
-            sm = smooth(
-                layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-                goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
+                tried.append(sm)
+                if sm.ok:
+                    break
+            timing["smooth"] += time.perf_counter() - t
+            if not sm.ok:
+                last_reason = tried[0].reason
+                # the first cell the smoother could not reach (the furthest over the variants; a
+                # corner variant has one more cell before the path's cell 1); a goal-yaw failure
+                # blames the goal cell
+                blocked = max(
+                    len(cells) - 1 if r.failed_portal is None
+                    else min(r.failed_portal + 1 if k == 0 else max(1, r.failed_portal), len(cells) - 1)
+                    for k, r in enumerate(tried)
+                )  # fmt: skip
+                forbidden.append(_window_before(cells, blocked, history))
+                continue
+            if smoothed is not variants[0]:
+                sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
+            t = time.perf_counter()
+            cert = certify(
+                sm.path, layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
+                goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
             )  # fmt: skip
-            tried.append(sm)
-            if sm.ok:
-                break
-        timing["smooth"] += time.perf_counter() - t
-        if not sm.ok:
-            last_reason = tried[0].reason
-            # the first cell the smoother could not reach (the furthest over the variants; a
-            # corner variant has one more cell before the path's cell 1); a goal-yaw failure
-            # blames the goal cell
-            blocked = max(
-                len(cells) - 1 if r.failed_portal is None
-                else min(r.failed_portal + 1 if k == 0 else max(1, r.failed_portal), len(cells) - 1)
-                for k, r in enumerate(tried)
-            )  # fmt: skip
-            forbidden.append(_window_before(cells, blocked, history))
-            continue
-        if smoothed is not variants[0]:
-            sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
-        t = time.perf_counter()
-        cert = certify(
-            sm.path, layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-            goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
-        )  # fmt: skip
-        timing["certify"] += time.perf_counter() - t
-        if not cert.ok:
-            return result(
-                Status.SMOOTHING_FAILED, "certificate failed: " + "; ".join(cert.reasons),
-                start_ep, goal_ep, sres, sm.path, cert, attempt,
-            )  # fmt: skip
-        return result(Status.OK, "ok", start_ep, goal_ep, sres, sm.path, cert, attempt)
-    return result(
-        Status.SMOOTHING_FAILED,
-        f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
-        start_ep, goal_ep, sres, attempts=max_research,
-    )
+            timing["certify"] += time.perf_counter() - t
+            if not cert.ok:
+                return result(
+                    Status.SMOOTHING_FAILED, "certificate failed: " + "; ".join(cert.reasons),
+                    start_ep, goal_ep, sres, sm.path, cert, attempt,
+                )  # fmt: skip
+            return result(Status.OK, "ok", start_ep, goal_ep, sres, sm.path, cert, attempt)
+        return result(
+            Status.SMOOTHING_FAILED,
+            f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
+            start_ep, goal_ep, sres, attempts=max_research,
+        )
+
+    first = with_heading(start_d)
+    if s_yaw is None or not first.message.startswith(NO_DRIVABLE_START):
+        return first
+    # the yaw lies between two hex directions; the nearest one's windows may start with cells the
+    # exact pose cannot drive (the derived rules' strict start windows assume the vehicle is at
+    # most a few degrees off its history), so the other adjacent direction gets its turn
+    offset = math.remainder(float(s_yaw) - float(layout.direction_angle(start_d)), 2 * math.pi)
+    other = with_heading((start_d + (1 if offset >= 0 else -1)) % 6)
+    chosen = other if other.ok else first
+    return dataclasses.replace(chosen, timing={**timing, "total": time.perf_counter() - t_start})
 
 
 def _is_free(grid: HexGrid, cell: tuple[int, int]) -> bool:

@@ -1,8 +1,8 @@
 """Scenario benchmark for finer cells: a 5 m-radius car (1 m footprint radius) at rho = r_min / r_c
-= 3.329 (the paper's c3 model, the baseline), 5, 7, 10, 11, 12, 13 and 15 (derived window rules, model
+= 3.329 (the paper's c3 model, the baseline), 5, 7, 10, 11, 12 and 13 (derived window rules, model
 "auto"), with an independent forward-drivability reference (OMPL) and a per-instance diagnosis.
 
-    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5] [--rho ...] [--detail 15]
+    /work/venv/bin/python tools/bench_finer.py [--instances 6] [--timeout 5] [--rho ...] [--detail 13]
 
 Scenarios (occupancy rasters, 0.1 m pixels unless the map says otherwise):
 (a) parking lot: stalls 3.6 m wide between 0.3 m dividers (1.6 m free after the 1 m inflation),
@@ -52,7 +52,7 @@ from tools.bench.scenarios import MapRaster  # noqa: E402
 
 R_MIN = 5.0
 FOOTPRINT = 1.0
-RHOS = (3.329, 5.0, 7.0, 10.0, 11.0, 12.0, 13.0, 15.0)
+RHOS = (3.329, 5.0, 7.0, 10.0, 11.0, 12.0, 13.0)
 MAPS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "maps"
 
 

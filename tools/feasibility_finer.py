@@ -39,8 +39,9 @@ from planner.smoothing import smooth  # noqa: E402
 from planner.start_prefixes import blocked_prefix_length, start_prefixes, start_variants  # noqa: E402
 
 
-def random_instance(rng: np.random.Generator, size: int) -> tuple[HexGrid, tuple[int, int], tuple[int, int]]:
-    """A random map with blob obstacles and two distinct free cells (start, goal)."""
+def random_instance(rng: np.random.Generator, size: int, open_map: bool = False) -> tuple[HexGrid, tuple[int, int], tuple[int, int]]:
+    """A random map with blob obstacles and two distinct free cells (start, goal); ``open_map``:
+    the same start and goal with every obstacle removed (the same random draws)."""
     states = np.zeros((size, size), np.uint8)
     density = rng.uniform(0.05, 0.25)
     seeds = rng.random((size, size)) < density / 3
@@ -56,6 +57,8 @@ def random_instance(rng: np.random.Generator, size: int) -> tuple[HexGrid, tuple
     g = HexGrid(Layout(1.0), 0, 0, states)
     free = g.cells(CellState.FREE)
     a, b = free[rng.choice(len(free), 2, replace=False)]
+    if open_map:
+        g = g.with_states(np.zeros_like(states))
     return g, (int(a[0]), int(a[1])), (int(b[0]), int(b[1]))
 
 
@@ -67,14 +70,16 @@ def start_pose(rng: np.random.Generator, grid: HexGrid, cell: tuple[int, int]) -
     return Pose(float(centre[0] + rad * np.cos(ang)), float(centre[1] + rad * np.sin(ang)), yaw)
 
 
-def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = False, point: bool = False) -> dict:
+def run(rho: float, instances: int, size: int, seed: int, model, yaw: bool = False, point: bool = False,
+        open_map: bool = False) -> dict:
     """Plan ``instances`` random instances at ``rho``; ``yaw``: a random start yaw at the start
-    cell's centre; ``point``: a random start point in the cell and a random yaw."""
+    cell's centre; ``point``: a random start point in the cell and a random yaw; ``open_map``: the
+    same start and goal cells with the obstacles removed."""
     rng = np.random.default_rng(seed)
     out = {"ok": 0, "first": 0, "research": 0, "no_path": 0, "failed": 0, "ms": [], "cells": [], "eps": [],
            "prefix_ms": [], "failures": [], "no_start": 0}  # fmt: skip
     for _ in range(instances):
-        g, s, t = random_instance(rng, size)
+        g, s, t = random_instance(rng, size, open_map)
         t0 = time.perf_counter()
         start_yaw = float(rng.uniform(-np.pi, np.pi)) if yaw and not point else None
         start = start_pose(rng, g, s) if point else s
@@ -116,9 +121,7 @@ def classify(rho: float, instances: int, size: int, seed: int, model, open_map: 
     rng = np.random.default_rng(seed)
     out: collections.Counter = collections.Counter()
     for _ in range(instances):
-        g, s, t = random_instance(rng, size)
-        if open_map:
-            g = HexGrid(g.layout, g.q0, g.r0, np.zeros_like(g.states))
+        g, s, t = random_instance(rng, size, open_map)
         pose = start_pose(rng, g, s)
         d0 = int(g.layout.nearest_direction(pose.yaw))
         sres = search(g, s, t, start_direction=d0, model=model)
@@ -151,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="random start yaw at the cell centre (else heading along the first step)")
     ap.add_argument("--start-pose", action="store_true", help="random start point in the start cell and random yaw")
     ap.add_argument("--failures", action="store_true", help="print the failure messages")
+    ap.add_argument("--open", action="store_true", help="the same instances with every obstacle removed")
     ap.add_argument("--classify", action="store_true",
                     help="classify why the unfiltered first path fails from a random start pose (random and open maps)")
     args = ap.parse_args(argv)
@@ -167,14 +171,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     start = ("random point and yaw" if args.start_pose else "centre, random yaw" if args.yaw
              else "centre, free (along the first step)")
-    print(f"instances per rho: {args.instances}, maps {args.size}x{args.size}, seed {args.seed}, start {start}")
+    kind = "open maps" if args.open else "maps"
+    print(f"instances per rho: {args.instances}, {kind} {args.size}x{args.size}, seed {args.seed}, start {start}")
     print("| rho | model | states | with a path | certified first try | re-searched | failed | no drivable start | "
           "first try, drivable start | median plan ms | median cells | median expansions/s | median start-prefix ms |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for rho in args.rho:
         models = [auto_model(rho)] + (["unconstrained"] if args.baseline else [])
         for m in models:
-            r = run(rho, args.instances, args.size, args.seed, m, args.yaw, args.start_pose)
+            r = run(rho, args.instances, args.size, args.seed, m, args.yaw, args.start_pose, args.open)
             with_path = r["ok"] + r["failed"]
             name = m if isinstance(m, str) else m.name
             states = "-" if isinstance(m, str) else m.n_states

@@ -66,7 +66,7 @@ def test_config_is_frozen():
         ('vehicle.r_min="5"', "vehicle.r_min"),
         ("vehicle.r_min=true", "vehicle.r_min"),
         ("vehicle.footprint_radius=-0.1", "vehicle.footprint_radius"),
-        ("grid.r_c=0.3", "grid.r_c"),  # r_min / r_c = 16.7 > 15, the auto model's limit
+        ("grid.r_c=0.3", "grid.r_c"),  # r_min / r_c = 16.7 > 13, the auto model's limit
         ("grid.r_c=0", "grid.r_c"),
         ("grid.r_c=big", "grid.r_c"),
         ("grid.rotation_deg=nan", "grid.rotation_deg"),
@@ -120,13 +120,13 @@ def test_ratio_limit_is_the_c3_bound_and_names_grid_r_c():
 def test_auto_model_allows_finer_cells_up_to_the_derived_limit():
     # r_min 5 m: the derived windows serve r_min / r_c up to 15 (finer cells, issue 10), the
     # largest shipped table
-    assert MODEL_LIMITS["auto"] == AUTO_RATIO_LIMIT == 15.0
+    assert MODEL_LIMITS["auto"] == AUTO_RATIO_LIMIT == 13.0
     assert Config().with_overrides(["planner.model=auto", "grid.r_c=0.5"]).r_c == 0.5
     assert Config().with_overrides(["grid.r_c=0.5"]).planner.model == "auto"  # the default: r_c may be set freely
-    assert Config().with_overrides(["planner.model=auto", f"grid.r_c={5 / 15!r}"]).r_c == 5 / 15
+    assert Config().with_overrides(["planner.model=auto", f"grid.r_c={5 / 13!r}"]).r_c == 5 / 13
     with pytest.raises(ConfigError, match="grid.r_c") as info:
         Config().with_overrides(["planner.model=auto", "grid.r_c=0.3"])
-    assert "auto model's limit 15" in str(info.value)
+    assert "auto model's limit 13" in str(info.value)
 
 
 def test_python_construction_is_validated_too():

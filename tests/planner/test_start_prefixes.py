@@ -330,3 +330,31 @@ def test_deeper_filter_rejects_no_drivable_prefix(rho):
             n, _ = blocked_prefix_length(g, np.array(cells), rho, pose)
             if n is None:
                 assert not hit(cells), cells  # a drivable prefix is never rejected
+
+
+# --- a yaw between two hex directions -----------------------------------------------------------
+
+# open-map poses whose yaw is near the middle of two hex directions, at r_min / r_c = 10: the
+# nearest direction's derived windows begin with no cell the pose can drive (the rule assumes a
+# vehicle at most a few degrees off its history), the other adjacent direction's do
+BETWEEN_DIRECTIONS = [
+    ((-0.7243, -0.1552, 1.443), (18, -17)),
+    ((0.2639, -0.5442, 0.5925), (0, -8)),
+    ((0.0673, -0.2742, 0.5411), (18, 3)),
+    ((-0.1406, 0.5523, -2.5589), (-23, 4)),
+    ((-0.5103, -0.001, 1.5355), (-10, 18)),
+    ((0.6442, -0.2587, 0.5553), (14, -19)),
+    ((-0.5919, -0.3585, -0.4659), (23, -5)),
+]
+
+
+@pytest.mark.parametrize(("pose", "goal"), BETWEEN_DIRECTIONS)
+def test_a_yaw_between_two_directions_falls_back_to_the_other_one(pose, goal):
+    g = _open_grid(80)
+    res = plan(g, Pose(*pose), goal, r_min=10.0, model="auto")
+    assert res.ok, res.message
+    nearest = int(g.layout.nearest_direction(pose[2]))
+    assert res.start.direction in ((nearest + 1) % 6, (nearest - 1) % 6)
+    cells = res.search.path.cells
+    cert = certify(res.smooth, g.layout, cells, 10.0, start_pose=pose)
+    assert cert.ok, cert.reasons

@@ -197,7 +197,7 @@ def test_derive_rule_reproduces_the_shipped_fine_tables(rho):
 SHIPPED_COUNTS = {
     5.0: (15, 97, 67), 6.0: (327, 2341, 1465), 7.0: (127, 991, 655), 8.0: (59, 583, 319),
     9.0: (79, 643, 379), 10.0: (123, 1129, 637), 11.0: (123, 1129, 613), 12.0: (71, 619, 367),
-    13.0: (71, 619, 367), 15.0: (67, 571, 283),
+    13.0: (71, 619, 367),
 }  # fmt: skip
 
 
@@ -290,9 +290,11 @@ def test_auto_model_selection():
     assert m10.name == "derived(rho=10,n=9)" and can_turn(m10)
     assert shipped_table(10.0).goal == "exit_or_undo" and shipped_table(8.0).goal == "exit"
     assert shipped_table(11.0).start == "centre" and shipped_table(13.0).start == "offset"
-    m15 = auto_model(15.0)
-    assert m15.name == "derived(rho=15,n=8)" and can_turn(m15)
-    assert AUTO_RATIO_LIMIT == 15.0 == max(k[0] for k in SHIPPED_TABLES)
+    m13 = auto_model(13.0)
+    assert m13.name == "derived(rho=13,n=8)" and can_turn(m13)
+    # rho 15 derives (offset starts) but is not shipped: its rule admits no 30 deg zig-zag, the
+    # straight line between two hex axes, so half the start poses on an open map cannot start
+    assert AUTO_RATIO_LIMIT == 13.0 == max(k[0] for k in SHIPPED_TABLES)
     with pytest.raises(WindowDerivationError) as info:
         auto_model(25.0)
     assert info.value.rho == 25.0 and "too large" in str(info.value)
