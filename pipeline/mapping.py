@@ -27,9 +27,10 @@ The output obstacle points are deduplicated on a 2-D grid of ``voxel_m``.
 from __future__ import annotations
 
 import bisect
+import collections
 import itertools
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -193,25 +194,31 @@ def _map_frame(buf: TransformBuffer, requested: str | None) -> str | None:
     return None
 
 
+def _at_times(messages: Iterable, times_ns: Sequence[int | None], take: Callable[[object], None],
+              snapshot: Callable[[int | None], MapData]) -> Iterator[MapData]:
+    """Hand every message (in log-time order) to ``take`` and yield ``snapshot(t)`` for each of
+    ``times_ns`` (ascending; None = the end of the log) once every message logged at or before t
+    has been taken: the map as it stood at t, from one pass."""
+    pending = collections.deque(times_ns)
+    for m in messages:
+        while pending and pending[0] is not None and m.log_time_ns > pending[0]:
+            yield snapshot(pending.popleft())
+        if not pending:
+            return
+        take(m)
+    while pending:
+        yield snapshot(pending.popleft())
+
+
 def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, frame: str | None,
                 cfg: CloudConfig, times_ns: Sequence[int | None], source: str) -> Iterator[MapData]:
     """Second pass: every cloud/scan on ``topic`` into voxels in ``frame``; yields the map as it
     stood at each of ``times_ns`` (ascending; None = the end of the log) from the one pass."""
     acc = VoxelAccumulator(cfg.voxel_m)
     last_stamp = None
-    pending = list(times_ns)
 
-    def snapshot() -> MapData:
-        md = _points_map(acc.points(), cfg, source, frame or "", last_stamp, planar=(kind == "scan"))
-        md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
-        return md
-
-    for m in log.messages([topic]):
-        while pending and pending[0] is not None and m.log_time_ns > pending[0]:
-            pending.pop(0)  # messages come in log-time order: the map as it stood at that time
-            yield snapshot()
-        if not pending:
-            return
+    def take(m) -> None:
+        nonlocal frame, last_stamp
         header = m.msg.header
         t = stamp_ns(header) or m.log_time_ns  # some drivers leave the stamp zero: use the log time
         sensor = str(header.frame_id).lstrip("/")
@@ -229,32 +236,31 @@ def _accumulate(log: LogReader, topic: str, kind: str, buf: TransformBuffer, fra
         else:
             acc.add_points(decode_laserscan(m.msg), matrix)
         last_stamp = t if last_stamp is None else max(last_stamp, t)
-    for _ in pending:
-        yield snapshot()
+
+    def snapshot(_t: int | None) -> MapData:
+        md = _points_map(acc.points(), cfg, source, frame or "", last_stamp, planar=(kind == "scan"))
+        md.stats.update(points_in=float(acc.points_in), voxels=float(len(acc)), voxel_bytes=float(acc.nbytes))
+        return md
+
+    yield from _at_times(log.messages([topic]), times_ns, take, snapshot)
 
 
 def _grids(log: LogReader, topic: str, times_ns: Sequence[int | None], source: str) -> Iterator[MapData]:
     """The last OccupancyGrid on ``topic`` with log time <= each of ``times_ns`` (None: the last)."""
-    pending = list(times_ns)
     chosen = None
 
-    def snapshot() -> MapData:
+    def take(m) -> None:
+        nonlocal chosen
+        chosen = m
+
+    def snapshot(t: int | None) -> MapData:
         if chosen is None:
-            raise TopicNotFound(topic, [(t.topic, t.msgtype) for t in log.topics()],
-                                kind=f"OccupancyGrid before t={pending[0]} ns")
+            raise TopicNotFound(topic, [(i.topic, i.msgtype) for i in log.topics()],
+                                kind=f"OccupancyGrid before t={t} ns")
         r = decode_occupancygrid(chosen.msg)
         return _raster_map(r, source, str(chosen.msg.header.frame_id).lstrip("/"), stamp_ns(chosen.msg.header))
 
-    for m in log.messages([topic]):
-        while pending and pending[0] is not None and m.log_time_ns > pending[0]:
-            yield snapshot()
-            pending.pop(0)
-        if not pending:
-            return
-        chosen = m
-    while pending:
-        yield snapshot()
-        pending.pop(0)
+    yield from _at_times(log.messages([topic]), times_ns, take, snapshot)
 
 
 def map_snapshots(

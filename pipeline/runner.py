@@ -248,11 +248,14 @@ def _stage_log_maps(path: Path, config: Config, times_ns: Sequence[int]) -> Iter
     return _module("pipeline.mapping").map_snapshots(path, times_ns, **_map_options(config))
 
 
-def _stage_pose_lookup(log: Any, config: Config) -> Callable[[int | None], Pose]:
-    """``pose_at(t)``: the recorded map -> base_link pose at ``t`` (None: the latest) of an open
-    log, whose TF is read once; RunError NO_POSE where there is none."""
+def _stage_pose_lookup(path: Path, config: Config) -> Callable[[int | None], Pose]:
+    """``pose_at(t)``: the recorded map -> base_link pose at ``t`` (None: the latest); the log's
+    TF is read once, here. ``pose_at`` raises RunError NO_POSE where there is none."""
     errors = _module("pipeline.errors")
-    lookup = _module("pipeline.mapping").pose_lookup(log, base_frame=config.map.base_frame, frame=config.map.map_frame)
+    with _module("pipeline.sources").LogReader(path) as log:
+        lookup = _module("pipeline.mapping").pose_lookup(
+            log, base_frame=config.map.base_frame, frame=config.map.map_frame
+        )
 
     def pose_at(t_ns: int | None) -> Pose:
         try:
@@ -266,8 +269,7 @@ def _stage_pose_lookup(log: Any, config: Config) -> Callable[[int | None], Pose]
 
 def _stage_vehicle_pose(path: Path, config: Config) -> Pose:
     """The latest recorded map -> base_link pose; RunError NO_POSE if none."""
-    with _module("pipeline.sources").LogReader(path) as log:
-        return _stage_pose_lookup(log, config)(None)
+    return _stage_pose_lookup(path, config)(None)
 
 
 def _as_goal(p: Any, config: Config) -> Pose:
@@ -735,17 +737,16 @@ def _replay_endpoints(log_path: Path, config: Config, times: Sequence[int], star
     """(time, start, goal) of every map update that has a goal and a vehicle pose by then (the
     fixed ``start`` / ``goal`` when given); the others are skipped."""
     todo: list[tuple[int, Any, Any]] = []
-    with _module("pipeline.sources").LogReader(log_path) as log:
-        pose_at = _stage_pose_lookup(log, config) if start is None else None
-        for t_ns in times:
-            g = goal if goal is not None else next((p for t, p in reversed(goals) if t <= t_ns), None)
-            if g is None:  # no goal yet at this time
-                continue
-            try:
-                pose = start if pose_at is None else pose_at(t_ns)
-            except RunError:  # no pose yet at this time
-                continue
-            todo.append((t_ns, pose, g))
+    pose_at = _stage_pose_lookup(log_path, config) if start is None else None
+    for t_ns in times:
+        g = goal if goal is not None else next((p for t, p in reversed(goals) if t <= t_ns), None)
+        if g is None:  # no goal yet at this time
+            continue
+        try:
+            pose = start if pose_at is None else pose_at(t_ns)
+        except RunError:  # no pose yet at this time
+            continue
+        todo.append((t_ns, pose, g))
     return todo
 
 

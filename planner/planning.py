@@ -29,17 +29,17 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from hexgrid import CellState, Hex, HexGrid
+from hexgrid import Hex, HexGrid
 
 from .certificate import ObstacleDistance, certify
 from .derived_model import auto_model
 from .errors import PlannerError
 from .motion_model import MotionModel, c3_model, unconstrained_model
 from .primitive_costs import C3_RATIO
-from .results import Endpoint, PlanResult, Pose, Status
+from .results import Endpoint, PlanResult, Pose, SearchResult, Status
 from .search import grid_path_of, search
 from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
-from .start_prefixes import start_prefixes, start_variants
+from .start_prefixes import blocked_cell, start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
 
@@ -178,13 +178,23 @@ def plan(
         centre = layout.cell_to_world(np.array([start_c]))[0]
         p0 = (float(centre[0]), float(centre[1]))
 
+    def run_search(start_d: int | None, forbidden: list[np.ndarray], with_trace: bool) -> SearchResult:
+        t = time.perf_counter()
+        sres = search(
+            grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+            cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
+            trace=with_trace, forbidden=forbidden,
+        )  # fmt: skip
+        timing["search"] += time.perf_counter() - t
+        return sres
+
     def with_heading(start_d: int | None) -> PlanResult:
         """Filter the start prefixes, search, smooth and certify with this virtual start heading."""
         start_ep = Endpoint(start_c, start_d, start_pose)
         forbidden: list[np.ndarray] = []
         pre = None
         with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
-        if with_pose and start_c != goal_c and _is_free(grid, start_c):
+        if with_pose and start_c != goal_c and bool(grid.is_free(np.array([start_c]))[0]):
             # only start along prefixes the exact start pose can drive (planner.start_prefixes)
             t = time.perf_counter()
             pre = start_prefixes(
@@ -197,22 +207,10 @@ def plan(
         last_reason = ""
         sres = None
         for attempt in range(max_research + 1):
-            t = time.perf_counter()
-            sres = search(
-                grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
-                cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
-                trace=trace, forbidden=forbidden,
-            )  # fmt: skip
-            timing["search"] += time.perf_counter() - t
+            sres = run_search(start_d, forbidden, trace)
             if sres.status is not Status.OK:
                 if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
-                    t = time.perf_counter()
-                    free_start = search(
-                        grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
-                        cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
-                    )  # fmt: skip
-                    timing["search"] += time.perf_counter() - t
-                    if free_start.status is Status.OK:
+                    if run_search(start_d, [], False).status is Status.OK:
                         pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
                         why = (
                             f"from the start pose {pose} no first step the model admits can be driven inside free cells"
@@ -257,7 +255,7 @@ def plan(
                 # blames the goal cell
                 blocked = max(
                     len(cells) - 1 if r.failed_portal is None
-                    else min(r.failed_portal + 1 if k == 0 else max(1, r.failed_portal), len(cells) - 1)
+                    else min(blocked_cell(r.failed_portal, corner=k > 0), len(cells) - 1)
                     for k, r in enumerate(tried)
                 )  # fmt: skip
                 forbidden.append(_window_before(cells, blocked, history))
@@ -293,6 +291,3 @@ def plan(
     chosen = other if other.ok else first
     return dataclasses.replace(chosen, timing={**timing, "total": time.perf_counter() - t_start})
 
-
-def _is_free(grid: HexGrid, cell: tuple[int, int]) -> bool:
-    return int(grid.state(np.array([cell]))[0]) == CellState.FREE

@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from hexgrid import DIRECTIONS, CellState, Hex, HexGrid
+from hexgrid import CellState, Hex, HexGrid, direction_between
 
 from .errors import PlannerError
 from .heuristics import HEURISTICS, fill_heuristic
@@ -132,11 +132,10 @@ def _check_endpoint(grid: HexGrid, cell: tuple[int, int], outside: Status, occup
 
 def _directions_of(cells: np.ndarray) -> np.ndarray:
     """Step directions of a cell sequence (N+1, 2) -> (N,); raises _Invalid for non-adjacent cells."""
-    steps = np.diff(cells, axis=0)
-    match = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2)
-    if not np.all(match.any(axis=1)):
-        raise _Invalid(Status.INVALID_INPUT, "forbidden window cells must be consecutive neighbours")
-    return match.argmax(axis=1).astype(np.int64)
+    try:
+        return direction_between(cells[:-1], cells[1:]).astype(np.int64)
+    except ValueError:
+        raise _Invalid(Status.INVALID_INPUT, "forbidden window cells must be consecutive neighbours") from None
 
 
 def states_after_window(model: MotionModel, directions: Sequence[int]) -> np.ndarray:
@@ -204,11 +203,10 @@ def _failure(status: Status, message: str, heuristic: str, model: str, t0: float
 def grid_path_of(cells: np.ndarray, directions: np.ndarray | None = None) -> GridPath:
     """The GridPath of a cell sequence (N+1, 2): directions (derived unless given, (N,) int64),
     turns (-2..3) and per 5-cell window the paper's primitive ID (0 for a window that is not an
-    admissible c3 primitive)."""
+    admissible c3 primitive). Raises ValueError for cells that are not consecutive neighbours."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     if directions is None:
-        steps = np.diff(cells, axis=0)
-        directions = np.all(steps[:, None, :] == DIRECTIONS[None, :, :], axis=2).argmax(axis=1).astype(np.int64)
+        directions = direction_between(cells[:-1], cells[1:]).astype(np.int64)
     turns = (np.diff(directions) % 6).astype(np.int64)
     turns[turns > 3] -= 6
     n_windows = max(len(turns) - 2, 0)

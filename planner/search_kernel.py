@@ -35,6 +35,7 @@ STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
 N_COUNTERS = 5
 
+
 @njit(cache=True, inline="always")
 def _before(f1, h1, f2, h2):
     return f1 < f2 or (f1 == f2 and h1 < h2)

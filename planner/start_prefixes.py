@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexgrid import DIRECTIONS, CellState, HexGrid, direction_between
+from hexgrid import DIRECTIONS, HexGrid, direction_between
 
 from .motion_model import MotionModel
 from .search import states_after_window
@@ -79,7 +79,7 @@ def _corner_cells(grid: HexGrid, cells: np.ndarray) -> list[tuple[np.ndarray, in
     out = []
     for side in (1, -1):
         n = cells[0] + DIRECTIONS[(d + side) % 6]
-        if int(grid.state(n[None, :])[0]) == CellState.FREE:
+        if grid.is_free(n[None, :])[0]:
             out.append((n, index.get(tuple(n.tolist()))))
     return out
 
@@ -90,6 +90,13 @@ def start_variants(grid: HexGrid, cells: np.ndarray) -> list[np.ndarray]:
     c0 and c1 that is not on the path; see the module doc)."""
     c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     return [c] + [np.concatenate([c[:1], n[None, :], c[1:]]) for n, on in _corner_cells(grid, c) if on is None]
+
+
+def blocked_cell(portal: int, corner: bool) -> int:
+    """Index on the grid path of the first cell the smoother could not reach when it dead-ended at
+    ``portal`` of the plain cells (``corner`` False) or of a start-corner variant, which has one
+    cell inserted after the start cell (its portal j is the path's portal j - 1)."""
+    return portal + 1 if not corner else max(1, portal)
 
 
 def blocked_prefix_length(
@@ -104,23 +111,15 @@ def blocked_prefix_length(
     which would have it, is never called blocked on that account.)
     """
     c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    worst = 0
-    runs = 0
-    variants = [c]
-    if start_corner:
-        for n, on in _corner_cells(grid, c):
-            if on is None:
-                variants.append(np.concatenate([c[:1], n[None, :], c[1:]]))
-            else:
-                worst = max(worst, on + 1)
-    for k, variant in enumerate(variants):
-        runs += 1
+    variants = start_variants(grid, c) if start_corner else [c]
+    on_path = [on for _, on in _corner_cells(grid, c) if on is not None] if start_corner else []
+    worst = max((on + 1 for on in on_path), default=0)
+    for runs, variant in enumerate(variants, start=1):
         j = first_blocked_portal(grid.layout, variant, r_min, start_pose=start_pose)
         if j is None:
             return None, runs
-        # portal j of a corner variant (one cell inserted) is portal j - 1 of the path
-        worst = max(worst, j + 2 if k == 0 else max(2, j + 1))
-    return worst, runs
+        worst = max(worst, blocked_cell(j, corner=runs > 1) + 1)
+    return worst, len(variants)
 
 
 def start_prefixes(
@@ -169,8 +168,7 @@ def start_prefixes(
             out.append((nxt, b))
         if not out:
             return out
-        cand = np.array([c for c, _ in out], dtype=np.int64)
-        free = grid.state(cand) == CellState.FREE
+        free = grid.is_free(np.array([c for c, _ in out], dtype=np.int64))
         return [o for o, f in zip(out, free) if f]
 
     def explore(cells: list[tuple[int, int]], a: int) -> int | None:

@@ -63,7 +63,8 @@ def random_instance(rng: np.random.Generator, size: int, open_map: bool = False)
 
 
 def start_pose(rng: np.random.Generator, grid: HexGrid, cell: tuple[int, int]) -> Pose:
-    """A random point of the cell's disc of radius 0.8 r_c (as tools.stress_planner) and a random yaw."""
+    """A point uniform over the cell's disc of radius 0.8 r_c (inside the inscribed circle, as in
+    tools.stress_planner, which draws the radius uniformly instead) and a random yaw."""
     centre = grid.layout.cell_to_world(np.array([cell]))[0]
     ang, rad = rng.uniform(0, 2 * np.pi), grid.layout.r_c * 0.8 * np.sqrt(rng.uniform())
     yaw = float(rng.uniform(-np.pi, np.pi))
