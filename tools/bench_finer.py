@@ -26,7 +26,10 @@ no free cell that close counts as a failure (FAR_ENDPOINT). Every OK plan is cer
 
 ``--detail RHO`` then diagnoses every instance that RHO does not solve: solved at one of the finer
 ``--finer`` ratios ("(iii) cells too coarse"), else not drivable per OMPL ("(i) not drivable
-forward"), else solved with the start heading left free ("(ii) start pose"), else "unresolved".
+forward"), else solved with the start heading left free ("(ii) start pose"), else, when OMPL
+finds no forward path that stays inside the free cells at RHO (at the scenario's lattice rotation
+and turned by 15 and 30 deg), "(iv) the free cells hold no forward path": no planner confined to
+the cells, as the smoother is, can solve it at that cell size; else "unresolved".
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import math
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -198,12 +202,29 @@ def snap(grid: HexGrid, pose: Pose) -> tuple[int, int] | None:
     return (int(free[k, 0]), int(free[k, 1])) if d[k] <= 1.0 else None
 
 
-def ompl_drivable(m: RasterMap, start: Pose, goal: Pose, budget_s: float) -> bool:
+def free_cells_region(grid: HexGrid) -> Callable[[float, float], bool]:
+    """The union of the grid's free cells as a point test (x, y in m): the region every
+    cell-confined path (the smoother's) must stay in."""
+    free = grid.states == CellState.FREE
+    rows, cols = free.shape
+
+    def inside(x: float, y: float) -> bool:
+        q, r = grid.layout.world_to_cell(np.array([[x, y]]))[0]
+        i, j = int(r) - grid.r0, int(q) - grid.q0
+        return 0 <= i < rows and 0 <= j < cols and bool(free[i, j])
+
+    return inside
+
+
+def ompl_drivable(
+    m: RasterMap, start: Pose, goal: Pose, budget_s: float, region: Callable[[float, float], bool] | None = None
+) -> bool:
     """True when OMPL's BIT* finds a forward Dubins path (radius R_MIN) from ``start`` to ``goal``
     whose centre stays on pixels (at most 0.1 m) at least FOOTPRINT from every obstacle pixel
-    square, the outside of the map counting as obstacle (start yaw
-    as given, else any of 12; goal yaw any of 12), stopping at the first solution. False after
-    ``budget_s`` without one: evidence, not proof, of an instance no forward car can drive."""
+    square, the outside of the map counting as obstacle, or inside ``region`` when given (e.g.
+    :func:`free_cells_region`) (start yaw as given, else any of 12; goal yaw any of 12), stopping
+    at the first solution. False after ``budget_s`` without one: evidence, not proof, of an
+    instance no forward car can drive (in that region)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -214,6 +235,13 @@ def ompl_drivable(m: RasterMap, start: Pose, goal: Pose, budget_s: float) -> boo
     raster = MapRaster(m.occ, m.res, tuple(m.origin)).upsampled(factor)
     allowed, res = raster.allowed(FOOTPRINT), raster.resolution_m
     h, w = allowed.shape
+
+    def on_allowed_pixel(x: float, y: float) -> bool:
+        c = math.floor((x - m.origin[0]) / res)
+        r = math.floor((y - m.origin[1]) / res)
+        return 0 <= r < h and 0 <= c < w and bool(allowed[r, c])
+
+    inside = on_allowed_pixel if region is None else region
     space = ob.DubinsStateSpace(R_MIN)
     bounds = ob.RealVectorBounds(2)
     for axis, (lo, size) in enumerate(zip(m.origin, m.size)):
@@ -222,12 +250,7 @@ def ompl_drivable(m: RasterMap, start: Pose, goal: Pose, budget_s: float) -> boo
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
 
-    def valid(state) -> bool:
-        c = math.floor((state.getX() - m.origin[0]) / res)
-        r = math.floor((state.getY() - m.origin[1]) / res)
-        return 0 <= r < h and 0 <= c < w and bool(allowed[r, c])
-
-    ss.setStateValidityChecker(valid)
+    ss.setStateValidityChecker(lambda state: bool(inside(state.getX(), state.getY())))
     si = ss.getSpaceInformation()
     space.setup()
     si.setStateValidityCheckingResolution(0.5 * res / space.getMaximumExtent())
@@ -294,6 +317,7 @@ def diagnose(
     drivable: list[bool],
     finer: list[float],
     timeout: float,
+    ompl_budget: float,
 ) -> list[tuple[int, str, list[str]]]:
     """(instance number, category, evidence) of every instance not solved at rho (module doc):
     every check runs, so that a hex plan found where OMPL found none shows up too."""
@@ -324,14 +348,26 @@ def diagnose(
                 if st == "OK":
                     solved_at = r
                     break
+            # can any forward path stay inside the free cells at rho, at the scenario's lattice
+            # rotation or turned by 15 or 30 deg (the hexagon repeats every 60)?
+            held = []
+            if drv:
+                for turn in (0.0, 15.0, 30.0):
+                    grid = hex_grid(m, R_MIN / rho, rotation + math.radians(turn))
+                    if ompl_drivable(m, start, goal, ompl_budget, free_cells_region(grid)):
+                        held.append(turn)
+                turns = ", ".join(f"+{t:g}" for t in held) or "none"
+                evidence.append(f"OMPL inside the free cells at rho {rho:g}, lattice turned +0/+15/+30 deg: path at {turns}")
             if solved_at is not None:
                 cat = f"(iii) cells too coarse: solved at rho {solved_at:g}"
             elif not drv:
                 cat = "(i) not drivable forward (OMPL finds no path)"
             elif free_yaw:
                 cat = "(ii) start pose: solved with the start heading free"
+            elif not held:
+                cat = f"(iv) the free cells at rho {rho:g} hold no forward path (conservative cells)"
             else:
-                cat = "unresolved: drivable per OMPL, no ratio tried solves it"
+                cat = "unresolved: drivable per OMPL, inside the free cells too, no ratio tried solves it"
             rows.append((k, cat, evidence))
     return rows
 
@@ -407,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
             if rho == args.detail:
-                details += [(name, *row) for row in diagnose(maps, rotation, rho, runs, drv, args.finer, args.timeout)]
+                details += [(name, *row) for row in diagnose(maps, rotation, rho, runs, drv, args.finer, args.timeout, args.ompl_budget)]
     print(f"\nInstances not solved at rho = {args.detail:g}:\n")
     print("| scenario | instance | category | evidence |")
     print("| --- | --- | --- | --- |")

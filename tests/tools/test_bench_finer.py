@@ -1,5 +1,6 @@
 """tools.bench_finer: the scenarios really have the widths issue 10 names, the OMPL reference tells
-drivable from blocked, and the largest shipped ratio solves an L corridor with certified paths."""
+drivable from blocked (in the map and inside a grid's free cells), and the largest shipped ratio
+solves an L corridor with certified paths."""
 
 from __future__ import annotations
 
@@ -8,9 +9,19 @@ import math
 import numpy as np
 import pytest
 
+from hexgrid import CellState
 from planner import Pose
 from planner.derived_model import AUTO_RATIO_LIMIT, auto_model
-from tools.bench_finer import FOOTPRINT, R_MIN, hex_grid, l_corridor, ompl_drivable, parking_lot, plan_instance
+from tools.bench_finer import (
+    FOOTPRINT,
+    R_MIN,
+    free_cells_region,
+    hex_grid,
+    l_corridor,
+    ompl_drivable,
+    parking_lot,
+    plan_instance,
+)
 
 
 def _free_run(free: np.ndarray, index: int) -> int:
@@ -66,3 +77,26 @@ def test_largest_shipped_ratio_solves_a_wider_l_corridor():
     status, out = plan_instance(grid, m, start, goal, auto_model(rho), 10.0)
     assert status == "OK"  # plan_instance asserts the certificate (1 m clearance included)
     assert out["kappa"] <= 1.0 + 1e-9
+
+
+def test_free_cells_region_is_the_union_of_free_cells():
+    m, _ = l_corridor()
+    grid = hex_grid(m, R_MIN / AUTO_RATIO_LIMIT, 0.0)
+    inside = free_cells_region(grid)
+    free = grid.cells(CellState.FREE)
+    blocked = grid.cells(CellState.OCCUPIED)
+    centres = grid.layout.cell_to_world(np.concatenate([free[:50], blocked[:50]]))
+    assert [inside(x, y) for x, y in centres] == [True] * 50 + [False] * 50
+    assert not inside(-100.0, -100.0)  # off the grid
+
+
+def test_the_4_m_corner_does_not_fit_inside_the_free_cells_at_the_largest_shipped_ratio():
+    """Why the 4 m L corridor is unsolved (docs/benchmarks.md): at rho 13 the conservative cells
+    leave no room for a forward r = 5 m path round the corner, while at rho 30 they do, and at
+    rho 13 they hold one round a 5 m corner (the corridor the planner solves)."""
+    m4, ((s4, g4),) = l_corridor()
+    m5, ((s5, g5),) = l_corridor(width=5.0)
+    rho = AUTO_RATIO_LIMIT
+    assert ompl_drivable(m5, s5, g5, 20.0, free_cells_region(hex_grid(m5, R_MIN / rho, 0.0)))
+    assert ompl_drivable(m4, s4, g4, 20.0, free_cells_region(hex_grid(m4, R_MIN / 30.0, 0.0)))
+    assert not ompl_drivable(m4, s4, g4, 5.0, free_cells_region(hex_grid(m4, R_MIN / rho, 0.0)))
