@@ -16,7 +16,7 @@ log has no TF; every message must then share it). MapData records the frame used
 Clouds (PointCloud2, .pcd/.ply): each cloud is transformed at its header stamp (the log time when
 the stamp is zero) into the map frame
 and accumulated into voxels (:class:`~pipeline.voxels.VoxelAccumulator`, bounded by the map, not
-the log). Then the ground is removed: a RANSAC plane (open3d ``segment_plane``) fitted to the
+the log). Then the ground is removed: a RANSAC plane (:mod:`pipeline.plane_fit`) fitted to the
 lowest points, required to be within ``ground_max_tilt_deg`` of horizontal; points whose height
 above that plane lies in ``height_band_m`` (default 0.2..2.0 m) are obstacles. If no plane fits,
 the ground height is the ``ground_percentile`` of z. Optional statistical outlier removal (open3d).
@@ -49,6 +49,7 @@ from .messages import (
     pointcloud2_xyz,
     stamp_ns,
 )
+from .plane_fit import fit_plane_ransac
 from .sources import LOG_SUFFIXES, LogReader, is_log_path
 from .tf import DEFAULT_TOLERANCE_NS, TransformBuffer, read_transforms
 from .voxels import VoxelAccumulator
@@ -118,25 +119,18 @@ def ground_height(points: np.ndarray, cfg: CloudConfig) -> tuple[np.ndarray, str
     accepted when its normal is within ``ground_max_tilt_deg`` of +z."""
     z = points[:, 2]
     if len(points) >= 3:
-        import open3d as o3d
-
         cut = np.quantile(z, cfg.ground_candidate_fraction)
         low = points[z <= cut]
         if len(low) > cfg.ransac_max_points:  # a plane needs no more; a fixed seed keeps it reproducible
             low = low[np.random.default_rng(0).choice(len(low), cfg.ransac_max_points, replace=False)]
-        if len(low) >= 3:
-            pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(low))
-            with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-                # a fixed seed makes the plane, hence the map, reproducible run to run
-                o3d.utility.random.seed(0)
-                plane, inliers = pc.segment_plane(cfg.ransac_distance_m, 3, cfg.ransac_iterations)
-            a, b, c, d = (float(v) for v in plane)
-            n = math.sqrt(a * a + b * b + c * c)
-            if n > 0 and len(inliers) >= 3:
-                if c < 0:
-                    a, b, c, d = -a, -b, -c, -d
-                if math.degrees(math.acos(min(1.0, c / n))) <= cfg.ground_max_tilt_deg:
-                    return (points @ np.array([a, b, c]) + d) / n, "ransac"
+        # a fixed seed makes the plane, hence the map, reproducible run to run
+        fit = fit_plane_ransac(low, cfg.ransac_distance_m, cfg.ransac_iterations, seed=0)
+        if fit is not None and len(fit[1]) >= 3:
+            a, b, c, d = (float(v) for v in fit[0])
+            if c < 0:
+                a, b, c, d = -a, -b, -c, -d
+            if math.degrees(math.acos(min(1.0, c))) <= cfg.ground_max_tilt_deg:
+                return points @ np.array([a, b, c]) + d, "ransac"
     return z - np.percentile(z, cfg.ground_percentile), "percentile"
 
 

@@ -10,8 +10,8 @@ map), never to the number of points (the log).
 Why not ``open3d.geometry.PointCloud.voxel_down_sample`` per message: on this machine it runs at
 ~1 M points/s (plus a copy into a ``Vector3dVector``), a fifth of the ingest target; the fused
 numba kernel here decodes the strided PointCloud2 field views, transforms and inserts in one pass
-(see tools/bench_ingest.py, which measures both). open3d is still used downstream for the RANSAC
-ground plane and the statistical outlier removal.
+(see tools/bench_ingest.py, which measures both). open3d is still used downstream for the optional
+statistical outlier removal.
 """
 
 from __future__ import annotations
