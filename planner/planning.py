@@ -36,10 +36,10 @@ from .derived_model import auto_model
 from .errors import PlannerError
 from .motion_model import MotionModel, c3_model, unconstrained_model
 from .primitive_costs import C3_RATIO
-from .results import Endpoint, PlanResult, Pose, SearchResult, Status
+from .results import Certificate, Endpoint, PlanResult, Pose, SearchResult, SmoothPath, Status
 from .search import grid_path_of, search
-from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, smooth
-from .start_prefixes import blocked_cell, start_prefixes, start_variants
+from .smoothing import DEFAULT_GOAL_YAW_TOLERANCE, SmoothResult, smooth
+from .start_prefixes import StartPrefixes, blocked_cell, start_prefixes, start_variants
 
 EndpointSpec = Hex | Pose | Sequence[int]
 
@@ -60,7 +60,9 @@ class _BadInput(Exception):
     pass
 
 
-def _resolve(grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str) -> tuple[tuple[int, int], Pose | None, float | None]:
+def _resolve(
+    grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str
+) -> tuple[tuple[int, int], Pose | None, float | None]:
     """(cell, world pose or None, yaw or None) of a start/goal given as a cell or a world Pose."""
     if isinstance(spec, Pose):
         if not (math.isfinite(spec.x) and math.isfinite(spec.y)):
@@ -81,6 +83,229 @@ def _resolve(grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str) ->
 def _window_before(cells: np.ndarray, idx: int, history: int) -> np.ndarray:
     """The lifted-state window ending at cell ``idx``: ``history`` cells, fewer at the start."""
     return cells[max(0, idx - history + 1) : idx + 1]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Request:
+    """A validated plan() call: endpoints resolved to cells, the model resolved, the keyword
+    arguments of the search, smoother and certificate gathered."""
+
+    grid: HexGrid
+    start: tuple[int, int]
+    start_pose: Pose | None
+    start_yaw: float | None
+    p0: tuple[float, float]  # where the smooth path starts: the pose's point, else the cell centre
+    goal: Endpoint
+    goal_yaw: float | None
+    model: MotionModel
+    r_min: float
+    search_kw: dict
+    smooth_kw: dict
+    certify_kw: dict
+    max_research: int
+    trace: bool
+
+
+def _number(value: object) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _request(grid, start, goal, *, r_min, start_yaw, goal_yaw, model, cost_table, w_n, w_kappa, heuristic,
+             timeout_s, sample_spacing, obstacles, footprint_radius, max_research, trace,
+             goal_yaw_tolerance) -> _Request:  # fmt: skip
+    """plan()'s arguments checked and resolved; raises _BadInput with the message for the user."""
+    if not isinstance(grid, HexGrid):
+        raise _BadInput(f"grid must be a HexGrid, got {type(grid).__name__}")
+    if not (_number(r_min) and math.isfinite(r_min) and r_min > 0):
+        raise _BadInput(f"r_min must be a positive number, got {r_min!r}")
+    if sample_spacing is not None and not (math.isfinite(sample_spacing) and sample_spacing > 0):
+        raise _BadInput(f"sample_spacing must be positive, got {sample_spacing!r}")
+    if not isinstance(max_research, int) or max_research < 0:
+        raise _BadInput(f"max_research must be an integer >= 0, got {max_research!r}")
+    for name, v in (("start_yaw", start_yaw), ("goal_yaw", goal_yaw)):
+        if v is not None and not math.isfinite(v):
+            raise _BadInput(f"{name} must be finite, got {v!r}")
+    start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
+    goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")
+    if isinstance(model, str) and model == "auto":
+        # finer cells (planner.derived_model): c3 up to r_min/r_c = 3.329, else a derived rule
+        try:
+            model = auto_model(r_min / grid.layout.r_c, costs=cost_table)
+        except PlannerError as exc:
+            raise _BadInput(str(exc)) from None
+    if isinstance(model, MotionModel):
+        mm = model
+    elif model == "unconstrained":
+        mm = unconstrained_model()
+    else:
+        try:
+            mm = c3_model(cost_table)
+        except PlannerError:
+            mm = c3_model()  # the search reports the bad cost table
+    layout = grid.layout
+    goal_d = None if g_yaw is None else int(layout.nearest_direction(g_yaw))
+    if start_pose is not None:
+        p0 = (start_pose.x, start_pose.y)
+    else:
+        centre = layout.cell_to_world(np.array([start_c]))[0]
+        p0 = (float(centre[0]), float(centre[1]))
+    return _Request(
+        grid, start_c, start_pose, s_yaw, p0, Endpoint(goal_c, goal_d, goal_pose), g_yaw, mm, float(r_min),
+        search_kw=dict(
+            goal_direction=goal_d, model=model, cost_table=cost_table, w_n=w_n, w_kappa=w_kappa,
+            heuristic=heuristic, timeout_s=timeout_s,
+        ),
+        smooth_kw=dict(goal_yaw=g_yaw, goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing),
+        certify_kw=dict(
+            goal_yaw=g_yaw, goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles,
+            footprint_radius=footprint_radius,
+        ),
+        max_research=max_research, trace=trace,
+    )  # fmt: skip
+
+
+class _Planning:
+    """One plan() call after validation: the stages with their timing, and the result builder."""
+
+    def __init__(self, req: _Request, t_start: float, timing: dict[str, float]) -> None:
+        self.req = req
+        self.t_start = t_start
+        self.timing = timing
+
+    def result(self, status, message, start=None, sres=None, spath=None, cert=None, attempts=0) -> PlanResult:
+        self.timing["total"] = time.perf_counter() - self.t_start
+        r = self.req
+        timing = dict(self.timing)
+        return PlanResult(status, message, r.grid, start, r.goal, sres, spath, cert, r.r_min, timing, attempts)
+
+    def search(self, start_d: int | None, forbidden: list[np.ndarray], with_trace: bool) -> SearchResult:
+        r = self.req
+        t = time.perf_counter()
+        sres = search(r.grid, r.start, r.goal.cell, start_direction=start_d, trace=with_trace, forbidden=forbidden,
+                      **r.search_kw)  # fmt: skip
+        self.timing["search"] += time.perf_counter() - t
+        return sres
+
+    def start_filter(self, start_d: int | None) -> StartPrefixes | None:
+        """planner.start_prefixes from the exact start pose, when there is one to honour (a start
+        yaw, a model that tracks directions, a free start cell that is not the goal), else None."""
+        r = self.req
+        grid = r.grid
+        if r.start_yaw is None or start_d is None or not r.model.tracks_direction:
+            return None
+        if r.start == r.goal.cell or not bool(grid.is_free(np.array([r.start]))[0]):
+            return None
+        t = time.perf_counter()
+        pre = start_prefixes(
+            grid, r.start, (r.p0[0], r.p0[1], float(r.start_yaw)), r.model, r.model.start_state_with_heading(start_d),
+            r.r_min, depth=START_PREFIX_CELLS if r.r_min / grid.layout.r_c > C3_RATIO else None,
+        )  # fmt: skip
+        self.timing["start_prefixes"] = self.timing.get("start_prefixes", 0.0) + time.perf_counter() - t
+        return pre
+
+    def no_drivable_start(
+        self, start_ep: Endpoint, start_d: int | None, pre: StartPrefixes, sres: SearchResult
+    ) -> PlanResult | None:
+        """The NO_DRIVABLE_START result when the filtered search found nothing but the unfiltered one
+        finds a path (the start pose, not the map, is the problem), else None."""
+        if self.search(start_d, [], False).status is not Status.OK:
+            return None
+        p0, yaw = self.req.p0, float(self.req.start_yaw)
+        pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(yaw):.1f} deg)"
+        why = (
+            f"from the start pose {pose} no first step the model admits can be driven inside free cells"
+            if pre.first_steps_drivable == 0
+            else f"every admissible grid path begins with cells the vehicle cannot drive from its start pose {pose}"
+        )
+        msg = f"{NO_DRIVABLE_START}: {why} with r_min {self.req.r_min:g} m"
+        return self.result(Status.SMOOTHING_FAILED, msg, start_ep, sres)
+
+    def smooth(self, cells: np.ndarray, yaw0: float, corners: bool) -> tuple[np.ndarray, list[SmoothResult]]:
+        """Smooth the plain cells, else (``corners``: with a start yaw, as in the filter) the path
+        clipping a start-corner cell (planner.start_prefixes). Returns (the cells smoothed last,
+        every SmoothResult tried in order; the last is ok when any is)."""
+        r = self.req
+        t = time.perf_counter()
+        variants = start_variants(r.grid, cells) if corners and len(cells) > 1 else [cells]
+        tried = []
+        for smoothed in variants:
+            tried.append(smooth(r.grid.layout, smoothed, r.r_min, start_pose=(r.p0[0], r.p0[1], yaw0), **r.smooth_kw))
+            if tried[-1].ok:
+                break
+        self.timing["smooth"] += time.perf_counter() - t
+        return smoothed, tried
+
+    def certify(self, spath: SmoothPath, cells: np.ndarray, yaw0: float) -> Certificate:
+        r = self.req
+        t = time.perf_counter()
+        cert = certify(spath, r.grid.layout, cells, r.r_min, start_pose=(r.p0[0], r.p0[1], yaw0), **r.certify_kw)
+        self.timing["certify"] += time.perf_counter() - t
+        return cert
+
+    def start_yaw_for(self, sres: SearchResult) -> float:
+        """The smoother's start yaw: the given one, else along the first step (the layout's
+        rotation for a one-cell path)."""
+        r = self.req
+        if r.start_yaw is not None:
+            return float(r.start_yaw)
+        if len(sres.path.cells) > 1:
+            return float(r.grid.layout.direction_angle(int(sres.path.directions[0])))
+        return r.grid.layout.rotation
+
+    def with_heading(self, start_d: int | None) -> PlanResult:
+        """Filter the start prefixes, search, smooth and certify with this virtual start heading;
+        a dead end forbids the window before the first cell the smoother could not reach and
+        searches again, at most ``max_research`` times."""
+        r = self.req
+        start_ep = Endpoint(r.start, start_d, r.start_pose)
+        pre = self.start_filter(start_d)
+        forbidden: list[np.ndarray] = list(pre.forbidden) if pre is not None else []
+        last_reason = ""
+        sres = None
+        for attempt in range(r.max_research + 1):
+            sres = self.search(start_d, forbidden, r.trace)
+            if sres.status is not Status.OK:
+                if attempt == 0 and pre is not None and pre.forbidden and sres.status is Status.NO_VALID_PATH:
+                    failed = self.no_drivable_start(start_ep, start_d, pre, sres)
+                    if failed is not None:
+                        return failed
+                if attempt == 0:
+                    return self.result(sres.status, sres.message, start_ep, sres)
+                return self.result(
+                    Status.SMOOTHING_FAILED,
+                    f"no smoothable grid path after {attempt} re-search(es); last smoother failure: {last_reason}",
+                    start_ep, sres, attempts=attempt,
+                )  # fmt: skip
+            cells = sres.path.cells
+            yaw0 = self.start_yaw_for(sres)
+            smoothed, tried = self.smooth(cells, yaw0, corners=pre is not None)
+            sm = tried[-1]
+            if not sm.ok:
+                last_reason = tried[0].reason
+                # the first cell the smoother could not reach (the furthest over the variants; a
+                # corner variant has one more cell before the path's cell 1); a goal-yaw failure
+                # blames the goal cell
+                blocked = max(
+                    len(cells) - 1 if t.failed_portal is None
+                    else min(blocked_cell(t.failed_portal, corner=k > 0), len(cells) - 1)
+                    for k, t in enumerate(tried)
+                )  # fmt: skip
+                forbidden.append(_window_before(cells, blocked, r.model.history_cells))
+                continue
+            if len(tried) > 1:
+                sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
+            cert = self.certify(sm.path, smoothed, yaw0)
+            if not cert.ok:
+                return self.result(
+                    Status.SMOOTHING_FAILED, "certificate failed: " + "; ".join(cert.reasons),
+                    start_ep, sres, sm.path, cert, attempt,
+                )  # fmt: skip
+            return self.result(Status.OK, "ok", start_ep, sres, sm.path, cert, attempt)
+        return self.result(
+            Status.SMOOTHING_FAILED,
+            f"the smoother failed on {r.max_research + 1} grid paths; last: {last_reason}",
+            start_ep, sres, attempts=r.max_research,
+        )  # fmt: skip
 
 
 def plan(
@@ -113,7 +338,8 @@ def plan(
     given. ``r_min`` (m) bounds the curvature; ``obstacles`` (with ``distance(xy) -> (M,)``) and
     ``footprint_radius`` (m) add the clearance check to the certificate. ``model = "auto"`` picks
     c3 for r_min / r_c <= 3.329 and a derived window rule above (planner.derived_model; a ratio
-    too large for any rule is INVALID_INPUT). The remaining keywords go to planner.search.search (``timeout_s`` is the budget of each search).
+    too large for any rule is INVALID_INPUT). The remaining keywords go to planner.search.search
+    (``timeout_s`` is the budget of each search).
 
     With a start yaw the first search only uses start prefixes the exact start pose can drive
     (module doc; ``timing["start_prefixes"]`` is the cost of that test), and the smooth path may
@@ -127,167 +353,27 @@ def plan(
     """
     t_start = time.perf_counter()
     timing = {"search": 0.0, "smooth": 0.0, "certify": 0.0}
-
-    def result(status, message, start_ep=None, goal_ep=None, sres=None, spath=None, cert=None, attempts=0):
-        timing["total"] = time.perf_counter() - t_start
-        return PlanResult(status, message, grid, start_ep, goal_ep, sres, spath, cert, float(r_min), dict(timing), attempts)
-
     try:
-        if not isinstance(grid, HexGrid):
-            raise _BadInput(f"grid must be a HexGrid, got {type(grid).__name__}")
-        if isinstance(r_min, bool) or not isinstance(r_min, (int, float, np.integer, np.floating)) or not (
-            math.isfinite(r_min) and r_min > 0
-        ):
-            raise _BadInput(f"r_min must be a positive number, got {r_min!r}")
-        if sample_spacing is not None and not (math.isfinite(sample_spacing) and sample_spacing > 0):
-            raise _BadInput(f"sample_spacing must be positive, got {sample_spacing!r}")
-        if not isinstance(max_research, int) or max_research < 0:
-            raise _BadInput(f"max_research must be an integer >= 0, got {max_research!r}")
-        for name, v in (("start_yaw", start_yaw), ("goal_yaw", goal_yaw)):
-            if v is not None and not math.isfinite(v):
-                raise _BadInput(f"{name} must be finite, got {v!r}")
-        start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
-        goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")
-        if isinstance(model, str) and model == "auto":
-            # finer cells (planner.derived_model): c3 up to r_min/r_c = 3.329, else a derived rule
-            try:
-                model = auto_model(r_min / grid.layout.r_c, costs=cost_table)
-            except PlannerError as exc:
-                raise _BadInput(str(exc)) from None
-        if isinstance(model, MotionModel):
-            mm = model
-        elif model == "unconstrained":
-            mm = unconstrained_model()
-        else:
-            try:
-                mm = c3_model(cost_table)
-            except PlannerError:
-                mm = c3_model()  # the search reports the bad cost table
-        history = mm.history_cells
-    except _BadInput as exc:
-        return result(Status.INVALID_INPUT, str(exc))
-
-    layout = grid.layout
-    start_d = None if s_yaw is None else int(layout.nearest_direction(s_yaw))
-    goal_d = None if g_yaw is None else int(layout.nearest_direction(g_yaw))
-    goal_ep = Endpoint(goal_c, goal_d, goal_pose)
-
-    if start_pose is not None:
-        p0 = (start_pose.x, start_pose.y)
-    else:
-        centre = layout.cell_to_world(np.array([start_c]))[0]
-        p0 = (float(centre[0]), float(centre[1]))
-
-    def run_search(start_d: int | None, forbidden: list[np.ndarray], with_trace: bool) -> SearchResult:
-        t = time.perf_counter()
-        sres = search(
-            grid, start_c, goal_c, start_direction=start_d, goal_direction=goal_d, model=model,
+        req = _request(
+            grid, start, goal, r_min=r_min, start_yaw=start_yaw, goal_yaw=goal_yaw, model=model,
             cost_table=cost_table, w_n=w_n, w_kappa=w_kappa, heuristic=heuristic, timeout_s=timeout_s,
-            trace=with_trace, forbidden=forbidden,
+            sample_spacing=sample_spacing, obstacles=obstacles, footprint_radius=footprint_radius,
+            max_research=max_research, trace=trace, goal_yaw_tolerance=goal_yaw_tolerance,
         )  # fmt: skip
-        timing["search"] += time.perf_counter() - t
-        return sres
-
-    def with_heading(start_d: int | None) -> PlanResult:
-        """Filter the start prefixes, search, smooth and certify with this virtual start heading."""
-        start_ep = Endpoint(start_c, start_d, start_pose)
-        forbidden: list[np.ndarray] = []
-        pre = None
-        with_pose = s_yaw is not None and start_d is not None and mm.tracks_direction
-        if with_pose and start_c != goal_c and bool(grid.is_free(np.array([start_c]))[0]):
-            # only start along prefixes the exact start pose can drive (planner.start_prefixes)
-            t = time.perf_counter()
-            pre = start_prefixes(
-                grid, start_c, (p0[0], p0[1], float(s_yaw)), mm, mm.start_state_with_heading(start_d), r_min,
-                depth=START_PREFIX_CELLS if r_min / layout.r_c > C3_RATIO else None,
-            )  # fmt: skip
-            timing["start_prefixes"] = timing.get("start_prefixes", 0.0) + time.perf_counter() - t
-            forbidden.extend(pre.forbidden)
-        n_prefix_forbidden = len(forbidden)
-        last_reason = ""
-        sres = None
-        for attempt in range(max_research + 1):
-            sres = run_search(start_d, forbidden, trace)
-            if sres.status is not Status.OK:
-                if attempt == 0 and n_prefix_forbidden and sres.status is Status.NO_VALID_PATH:
-                    if run_search(start_d, [], False).status is Status.OK:
-                        pose = f"({p0[0]:.3f}, {p0[1]:.3f}, yaw {math.degrees(s_yaw):.1f} deg)"
-                        why = (
-                            f"from the start pose {pose} no first step the model admits can be driven inside free cells"
-                            if pre.first_steps_drivable == 0
-                            else "every admissible grid path begins with cells the vehicle cannot drive from its "
-                            f"start pose {pose}"
-                        )
-                        msg = f"{NO_DRIVABLE_START}: {why} with r_min {r_min:g} m"
-                        return result(Status.SMOOTHING_FAILED, msg, start_ep, goal_ep, sres)
-                if attempt == 0:
-                    return result(sres.status, sres.message, start_ep, goal_ep, sres, attempts=attempt)
-                return result(
-                    Status.SMOOTHING_FAILED,
-                    f"no smoothable grid path after {attempt} re-search(es); last smoother failure: {last_reason}",
-                    start_ep, goal_ep, sres, attempts=attempt,
-                )
-            cells = sres.path.cells
-            if s_yaw is not None:
-                yaw0 = float(s_yaw)
-            elif len(cells) > 1:
-                yaw0 = float(layout.direction_angle(int(sres.path.directions[0])))
-            else:
-                yaw0 = layout.rotation
-            t = time.perf_counter()
-            # the plain cells, else (with a start yaw, as in the filter) the path clipping a
-            # start-corner cell (planner.start_prefixes)
-            variants = start_variants(grid, cells) if pre is not None and len(cells) > 1 else [cells]
-            tried = []
-            for smoothed in variants:
-                sm = smooth(
-                    layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-                    goal_yaw_tolerance=goal_yaw_tolerance, sample_spacing=sample_spacing,
-                )  # fmt: skip
-                tried.append(sm)
-                if sm.ok:
-                    break
-            timing["smooth"] += time.perf_counter() - t
-            if not sm.ok:
-                last_reason = tried[0].reason
-                # the first cell the smoother could not reach (the furthest over the variants; a
-                # corner variant has one more cell before the path's cell 1); a goal-yaw failure
-                # blames the goal cell
-                blocked = max(
-                    len(cells) - 1 if r.failed_portal is None
-                    else min(blocked_cell(r.failed_portal, corner=k > 0), len(cells) - 1)
-                    for k, r in enumerate(tried)
-                )  # fmt: skip
-                forbidden.append(_window_before(cells, blocked, history))
-                continue
-            if smoothed is not variants[0]:
-                sres = dataclasses.replace(sres, path=grid_path_of(smoothed))
-            t = time.perf_counter()
-            cert = certify(
-                sm.path, layout, smoothed, r_min, start_pose=(p0[0], p0[1], yaw0), goal_yaw=g_yaw,
-                goal_yaw_tolerance=goal_yaw_tolerance, obstacles=obstacles, footprint_radius=footprint_radius,
-            )  # fmt: skip
-            timing["certify"] += time.perf_counter() - t
-            if not cert.ok:
-                return result(
-                    Status.SMOOTHING_FAILED, "certificate failed: " + "; ".join(cert.reasons),
-                    start_ep, goal_ep, sres, sm.path, cert, attempt,
-                )  # fmt: skip
-            return result(Status.OK, "ok", start_ep, goal_ep, sres, sm.path, cert, attempt)
-        return result(
-            Status.SMOOTHING_FAILED,
-            f"the smoother failed on {max_research + 1} grid paths; last: {last_reason}",
-            start_ep, goal_ep, sres, attempts=max_research,
-        )
-
-    first = with_heading(start_d)
-    if s_yaw is None or not first.message.startswith(NO_DRIVABLE_START):
+    except _BadInput as exc:
+        timing["total"] = time.perf_counter() - t_start
+        r = float(r_min) if _number(r_min) else math.nan  # r_min itself may be what is wrong
+        return PlanResult(Status.INVALID_INPUT, str(exc), grid, None, None, None, None, None, r, timing)
+    run = _Planning(req, t_start, timing)
+    layout = req.grid.layout
+    start_d = None if req.start_yaw is None else int(layout.nearest_direction(req.start_yaw))
+    first = run.with_heading(start_d)
+    if req.start_yaw is None or not first.message.startswith(NO_DRIVABLE_START):
         return first
     # the yaw lies between two hex directions; the nearest one's windows may start with cells the
     # exact pose cannot drive (the derived rules' strict start windows assume the vehicle is at
     # most a few degrees off its history), so the other adjacent direction gets its turn
-    offset = math.remainder(float(s_yaw) - float(layout.direction_angle(start_d)), 2 * math.pi)
-    other = with_heading((start_d + (1 if offset >= 0 else -1)) % 6)
+    offset = math.remainder(float(req.start_yaw) - float(layout.direction_angle(start_d)), 2 * math.pi)
+    other = run.with_heading((start_d + (1 if offset >= 0 else -1)) % 6)
     chosen = other if other.ok else first
     return dataclasses.replace(chosen, timing={**timing, "total": time.perf_counter() - t_start})
-

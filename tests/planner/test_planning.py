@@ -92,6 +92,9 @@ def test_search_failures_pass_through():
     [
         ({"r_min": 0.0}, "r_min"),
         ({"r_min": math.nan}, "r_min"),
+        ({"r_min": "5"}, "r_min"),  # not a number: a result, not a ValueError from float()
+        ({"r_min": None}, "r_min"),
+        ({"r_min": True}, "r_min"),
         ({"r_min": R_MIN, "sample_spacing": -1.0}, "sample_spacing"),
         ({"r_min": R_MIN, "max_research": -1}, "max_research"),
         ({"r_min": R_MIN, "start_yaw": math.inf}, "start_yaw"),
