@@ -247,3 +247,42 @@ def minimise(model: MotionModel) -> MotionModel:
         history_cells=model.history_cells,
         labels=tuple(model.labels[a] for a in reps),
     )
+
+
+def dominance_margins(model: MotionModel, max_rounds: int | None = None) -> np.ndarray:
+    """D (A, A) float64, in step_kappa units: ``D[b, a]`` is the largest amount by which any
+    continuation's summed step_kappa from state b can exceed the same continuation's from state a
+    (0 for the empty one), inf when some continuation admissible from a is not admissible from b
+    or when a continuation (possibly empty) ends in states with different last directions.
+
+    So a lifted state (cell, a) reached at cost g is never needed when (cell, b) has been reached
+    at cost g_b <= g - w_kappa * D[b, a]: every way on from (cell, a) is also a way on from
+    (cell, b), at most w_kappa * D[b, a] dearer, ending with the same last direction (so goal
+    headings are met alike). D is the fixpoint of D = max(base, max_d (kappa_b - kappa_a + D[b', a']))
+    over the steps d admissible from a; the iteration stops after ``max_rounds`` (default
+    4 * history_cells + 4) rounds, and an unconverged table (a gain that grows around a cycle)
+    is returned as all inf off the diagonal, which is still an upper bound (no pruning).
+    """
+    ns, sk, ld = model.next_state, model.step_kappa, model.last_direction
+    n = model.n_states
+    rounds = 4 * model.history_cells + 4 if max_rounds is None else max_rounds
+    base = np.where(ld[:, None] == ld[None, :], 0.0, np.inf)
+    margins = base.copy()
+    for _ in range(rounds):
+        new = base.copy()
+        for d in range(6):
+            from_a = ns[:, d] >= 0  # columns: steps d continues a
+            if not from_a.any():
+                continue
+            from_b = ns[:, d] >= 0
+            a_idx = np.flatnonzero(from_a)
+            term = np.full((n, a_idx.size), np.inf)
+            b_idx = np.flatnonzero(from_b)
+            term[b_idx] = (sk[b_idx, d][:, None] - sk[a_idx, d][None, :]) + margins[np.ix_(ns[b_idx, d], ns[a_idx, d])]
+            new[:, a_idx] = np.maximum(new[:, a_idx], term)
+        if np.array_equal(new, margins):
+            return margins
+        margins = new
+    out = np.full((n, n), np.inf)
+    np.fill_diagonal(out, 0.0)
+    return out

@@ -19,7 +19,7 @@ from hexgrid import CellState, Hex, HexGrid, direction_between
 
 from .errors import PlannerError
 from .heuristics import HEURISTICS, fill_heuristic
-from .motion_model import MotionModel, c3_model, unconstrained_model
+from .motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
 from .primitives import PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
@@ -32,7 +32,9 @@ from .search_kernel import (
     FLAG_DEAD,
     FLAG_FORBIDDEN,
     FLAG_OPEN,
+    FLAG_PRUNED,
     N_COUNTERS,
+    POOL_RECORD,
     STATUS_BUDGET,
     STATUS_EXHAUSTED,
     STATUS_FOUND,
@@ -52,6 +54,10 @@ _CHUNK = 1 << 17
 _INITIAL_HEAP = 1 << 14
 _INITIAL_BLOCKS = 1 << 12
 _LOCAL = threading.local()
+#: Dominators per automaton state the kernel tests (those with the smallest margins): any subset
+#: is sound, and a derived model has up to ~100 per state, too many to test on every step.
+_MAX_DOMINATORS = 8
+_DOMINATORS: dict[int, tuple[MotionModel, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def _workspace() -> "_Workspace":
@@ -113,6 +119,26 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
     raise _Invalid(
         Status.INVALID_INPUT, f"unknown model {model!r}; choose one of {', '.join(MODEL_NAMES)} or pass a MotionModel"
     )
+
+
+def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per automaton state its dominators for the kernel: count (A,) int32, states (A, K) int32
+    and margins (A, K) float64 in step_kappa units, smallest margin first (ties by state), at most
+    _MAX_DOMINATORS. Cached per model object (models are immutable)."""
+    hit = _DOMINATORS.get(id(mm))
+    if hit is not None and hit[0] is mm:
+        return hit[1], hit[2], hit[3]
+    margins = dominance_margins(mm)
+    np.fill_diagonal(margins, np.inf)  # a state does not dominate itself
+    order = np.argsort(margins, axis=0, kind="stable")[:_MAX_DOMINATORS]
+    chosen = np.take_along_axis(margins, order, axis=0)  # (K, A)
+    count = np.isfinite(chosen).sum(axis=0).astype(np.int32)
+    states = np.ascontiguousarray(order.T, dtype=np.int32)
+    values = np.ascontiguousarray(np.where(np.isfinite(chosen), chosen, 0.0).T)
+    if len(_DOMINATORS) >= 32:  # a bound on memory for callers that build many models
+        _DOMINATORS.clear()
+    _DOMINATORS[id(mm)] = (mm, count, states, values)
+    return count, states, values
 
 
 def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
@@ -246,9 +272,7 @@ class _Workspace:
         self.n_states = 1
 
     def _new_pool(self, entries: int) -> None:
-        self.g_all = np.empty(entries, dtype=np.float64)
-        self.parent_all = np.empty(entries, dtype=np.int64)
-        self.flags_all = np.zeros(entries, dtype=np.uint8)
+        self.pool_all = np.zeros(entries, dtype=POOL_RECORD)
         self.block_cell_all = np.empty(entries, dtype=np.int64)  # enough blocks even for A = 1
 
     def begin(self, n_cells: int, n_states: int) -> None:
@@ -273,16 +297,15 @@ class _Workspace:
         self.h = self.h_all[:n]
         self.queue = self.queue_all[:n]
         self.todo = self.todo_all[:n]
-        blocks = len(self.g_all) // self.n_states
+        blocks = len(self.pool_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
-        self.g = self.g_all[: blocks * self.n_states]
-        self.parent = self.parent_all[: blocks * self.n_states]
-        self.flags = self.flags_all[: blocks * self.n_states]
+        self.pool = self.pool_all[: blocks * self.n_states]
+        self.flags = self.pool["flags"]  # a view: writes go to the pool
 
     def end(self) -> None:
         """Restore the invariant (and drop an oversized pool)."""
-        release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
-        if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
+        release(self.cell_block, self.block_cell, self.pool, int(self.counters[C_BLOCKS]), self.n_states)
+        if self.pool_all.nbytes > self._KEEP_BYTES:
             self._new_pool(_INITIAL_BLOCKS * 67)
             self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
             self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
@@ -314,10 +337,8 @@ class _Workspace:
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
-            n = len(self.g_all)
-            self.g_all = np.concatenate([self.g_all, np.empty(n, dtype=np.float64)])
-            self.parent_all = np.concatenate([self.parent_all, np.empty(n, dtype=np.int64)])
-            self.flags_all = np.concatenate([self.flags_all, np.zeros(n, dtype=np.uint8)])
+            n = len(self.pool_all)
+            self.pool_all = np.concatenate([self.pool_all, np.zeros(n, dtype=POOL_RECORD)])
             self.block_cell_all = np.concatenate([self.block_cell_all, np.empty(n, dtype=np.int64)])
             self._views()
 
@@ -328,11 +349,11 @@ class _Workspace:
         cells = grid.cell_of_flat(self.block_cell[:n_blocks])
         rows, cols = cells[:, 1] - grid.r0, cells[:, 0] - grid.q0
         any_open = (per_block == FLAG_OPEN).any(axis=1)
-        any_closed = (per_block == FLAG_CLOSED).any(axis=1)
+        any_closed = ((per_block == FLAG_CLOSED) | (per_block == FLAG_PRUNED)).any(axis=1)
         any_dead = (per_block == FLAG_DEAD).any(axis=1)
         states = np.where(grid.states == CellState.FREE, TraceState.FREE, TraceState.OCCUPIED).astype(np.uint8)
         # a cell with an open state is OPEN; else DEAD when all its expanded states are dead;
-        # else CLOSED when any state was expanded
+        # else CLOSED when any state was expanded or pruned (taken from the open list)
         code = np.full(n_blocks, TraceState.FREE, dtype=np.uint8)
         code[any_closed | any_dead] = TraceState.CLOSED
         code[any_dead & ~any_closed] = TraceState.DEAD
@@ -343,9 +364,11 @@ class _Workspace:
         states[goal[1] - grid.r0, goal[0] - grid.q0] = TraceState.TARGET
         flags = self.flags[: n_blocks * self.n_states]
         expanded = np.flatnonzero((flags == FLAG_CLOSED) | (flags == FLAG_DEAD))
-        expanded = expanded[self.parent[expanded] >= 0]
-        child = grid.cell_of_flat(self.block_cell[expanded // self.n_states])
-        par = grid.cell_of_flat(self.block_cell[self.parent[expanded] // self.n_states])
+        link = self.pool["parent"][expanded]
+        expanded, link = expanded[link >= 0], link[link >= 0]
+        child_flat = self.block_cell[expanded // self.n_states]
+        child = grid.cell_of_flat(child_flat)
+        par = grid.cell_of_flat(child_flat - grid.neighbour_offsets()[link & 7])
         arrows = np.stack([par, child], axis=1).reshape(-1, 2, 2)
         return SearchTrace(cell_states=states, arrows=arrows)
 
@@ -442,6 +465,10 @@ def _run(
     start_flat = _flat(grid, start_c)
     goal_flat = _flat(grid, goal_c)
     succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
+    dom_count, dom_state, dom_margin = _dominators(mm)
+    if forbidden_states:  # a forbidden state can cut a dominator's continuation: no pruning
+        dom_count = np.zeros_like(dom_count)
+    dom_margin = w_kappa * dom_margin
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -456,17 +483,16 @@ def _run(
     if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
-    ws.g[start_node] = 0.0
-    ws.parent[start_node] = -1
-    ws.flags[start_node] = FLAG_OPEN
+    ws.pool[start_node] = (0.0, -1, FLAG_OPEN)
     ws.push_start(start_node, float(h[start_flat]))
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
             offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
+            dom_count, dom_state, dom_margin,
             h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
+            ws.cell_block, ws.block_cell, ws.pool, ws.heap_keys, ws.heap_nodes, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
@@ -487,7 +513,7 @@ def _run(
 
     # the cost split is recomputed along the path from the model tables
     flat, directions, kappa_sum = trace_path(
-        ws.parent, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
+        ws.pool, int(ws.counters[C_GOAL]), ws.block_cell, ws.cell_block, n_states, offsets, mm.step_kappa
     )
     path = grid_path_of(grid.cell_of_flat(flat), directions)
     cost_cells = w_n * len(path.directions)
