@@ -34,7 +34,6 @@ from .search_kernel import (
     FLAG_OPEN,
     FLAG_PRUNED,
     N_COUNTERS,
-    POOL_RECORD,
     STATUS_BUDGET,
     STATUS_EXHAUSTED,
     STATUS_FOUND,
@@ -272,7 +271,9 @@ class _Workspace:
         self.n_states = 1
 
     def _new_pool(self, entries: int) -> None:
-        self.pool_all = np.zeros(entries, dtype=POOL_RECORD)
+        self.g_all = np.empty(entries, dtype=np.float64)
+        self.parent_all = np.empty(entries, dtype=np.int64)
+        self.flags_all = np.zeros(entries, dtype=np.uint8)
         self.block_cell_all = np.empty(entries, dtype=np.int64)  # enough blocks even for A = 1
 
     def begin(self, n_cells: int, n_states: int) -> None:
@@ -297,15 +298,16 @@ class _Workspace:
         self.h = self.h_all[:n]
         self.queue = self.queue_all[:n]
         self.todo = self.todo_all[:n]
-        blocks = len(self.pool_all) // self.n_states
+        blocks = len(self.g_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
-        self.pool = self.pool_all[: blocks * self.n_states]
-        self.flags = self.pool["flags"]  # a view: writes go to the pool
+        self.g = self.g_all[: blocks * self.n_states]
+        self.parent = self.parent_all[: blocks * self.n_states]
+        self.flags = self.flags_all[: blocks * self.n_states]
 
     def end(self) -> None:
         """Restore the invariant (and drop an oversized pool)."""
-        release(self.cell_block, self.block_cell, self.pool, int(self.counters[C_BLOCKS]), self.n_states)
-        if self.pool_all.nbytes > self._KEEP_BYTES:
+        release(self.cell_block, self.block_cell, self.flags, int(self.counters[C_BLOCKS]), self.n_states)
+        if self.g_all.nbytes + self.parent_all.nbytes > self._KEEP_BYTES:
             self._new_pool(_INITIAL_BLOCKS * 67)
             self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
             self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
@@ -337,8 +339,10 @@ class _Workspace:
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
-            n = len(self.pool_all)
-            self.pool_all = np.concatenate([self.pool_all, np.zeros(n, dtype=POOL_RECORD)])
+            n = len(self.g_all)
+            self.g_all = np.concatenate([self.g_all, np.empty(n, dtype=np.float64)])
+            self.parent_all = np.concatenate([self.parent_all, np.empty(n, dtype=np.int64)])
+            self.flags_all = np.concatenate([self.flags_all, np.zeros(n, dtype=np.uint8)])
             self.block_cell_all = np.concatenate([self.block_cell_all, np.empty(n, dtype=np.int64)])
             self._views()
 
@@ -364,11 +368,9 @@ class _Workspace:
         states[goal[1] - grid.r0, goal[0] - grid.q0] = TraceState.TARGET
         flags = self.flags[: n_blocks * self.n_states]
         expanded = np.flatnonzero((flags == FLAG_CLOSED) | (flags == FLAG_DEAD))
-        link = self.pool["parent"][expanded]
-        expanded, link = expanded[link >= 0], link[link >= 0]
-        child_flat = self.block_cell[expanded // self.n_states]
-        child = grid.cell_of_flat(child_flat)
-        par = grid.cell_of_flat(child_flat - grid.neighbour_offsets()[link & 7])
+        expanded = expanded[self.parent[expanded] >= 0]
+        child = grid.cell_of_flat(self.block_cell[expanded // self.n_states])
+        par = grid.cell_of_flat(self.block_cell[self.parent[expanded] // self.n_states])
         arrows = np.stack([par, child], axis=1).reshape(-1, 2, 2)
         return SearchTrace(cell_states=states, arrows=arrows)
 
@@ -483,7 +485,9 @@ def _run(
     if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
-    ws.pool[start_node] = (0.0, -1, FLAG_OPEN)
+    ws.g[start_node] = 0.0
+    ws.parent[start_node] = -1
+    ws.flags[start_node] = FLAG_OPEN
     ws.push_start(start_node, float(h[start_flat]))
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
@@ -492,7 +496,7 @@ def _run(
             offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
             dom_count, dom_state, dom_margin,
             h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.pool, ws.heap_keys, ws.heap_nodes, ws.stack,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
@@ -513,7 +517,7 @@ def _run(
 
     # the cost split is recomputed along the path from the model tables
     flat, directions, kappa_sum = trace_path(
-        ws.pool, int(ws.counters[C_GOAL]), ws.block_cell, ws.cell_block, n_states, offsets, mm.step_kappa
+        ws.parent, int(ws.counters[C_GOAL]), ws.block_cell, n_states, offsets, mm.step_kappa
     )
     path = grid_path_of(grid.cell_of_flat(flat), directions)
     cost_cells = w_n * len(path.directions)

@@ -5,11 +5,9 @@ state of the motion model (A states). Per-state data lives in a *pool* of blocks
 one block per cell the search has touched: ``cell_block[flat_cell]`` is the block (-1 = none yet),
 ``block_cell[block]`` its cell, and the pool index of a state is ``block * A + a``. Blocks are
 handed out in the order cells are reached, so memory is proportional to the explored region (not
-to cells x A) and stays dense, which avoids page-fault storms on large maps. A pool entry is one
-16-byte :data:`POOL_RECORD` (g, parent, flags): a successor's data then costs one cache line, not
-one per array (the pool of a large search is far bigger than the L2 cache). ``parent`` is the
-parent's automaton state times 8 plus the direction of the step from the parent's cell (-1 =
-none), so it fits 32 bits for any pool size and any model below 2**28 states.
+to cells x A) and stays dense, which avoids page-fault storms on large maps. Per pool entry the
+caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
+FLAG_* below, zero-initialised).
 
 The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
 h) first and everything is deterministic. The kernel is resumable: it returns after
@@ -21,9 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-#: One pool entry: g (path cost so far), parent (-1 or parent state * 8 + step direction), flags.
-POOL_RECORD = np.dtype([("g", np.float64), ("parent", np.int32), ("flags", np.uint8)], align=True)
 
 FLAG_UNSEEN = 0
 FLAG_OPEN = 1
@@ -99,13 +94,13 @@ def heap_pop(hk, hn, size):
 
 
 @njit(cache=True, inline="always")
-def _dominated(pool, base, g, count, states, margins):
+def _dominated(flags, gs, base, g, count, states, margins):
     """True when a live state of the block at pool index ``base`` dominates cost ``g`` (see
     astar_kernel): FLAG_OPEN, FLAG_CLOSED and FLAG_DEAD are live; pruned states are not, so a
     chain of prunings always ends at a state that is still searched."""
     for k in range(count):
-        rec = pool[base + states[k]]
-        if rec.flags != FLAG_UNSEEN and rec.flags <= FLAG_DEAD and rec.g + margins[k] <= g:
+        i = base + states[k]
+        if flags[i] != FLAG_UNSEEN and flags[i] <= FLAG_DEAD and gs[i] + margins[k] <= g:
             return True
     return False
 
@@ -155,7 +150,9 @@ def astar_kernel(
     goal_direction,
     cell_block,
     block_cell,
-    pool,
+    g,
+    parent,
+    flags,
     hk,
     hn,
     stack,
@@ -168,11 +165,11 @@ def astar_kernel(
     offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
     state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
     int32; dom_count (A,) int32, dom_state (A, K) int32, dom_margin (A, K) float64 the dominators
-    of each automaton state (below; all counts 0 turns pruning off); h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
-    reach the goal (so one array answers both), NaN where the lazy obstacle-aware BFS has not
-    been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
-    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; pool (B * A,)
-    POOL_RECORD; hk (C, 2) float64, hn (C,) int64 the
+    of each automaton state (below; all counts 0 turn pruning off); h (P,) float64 heuristic per
+    padded cell, inf for cells that are not free or cannot reach the goal (so one array answers
+    both), NaN where the lazy obstacle-aware BFS has not been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
+    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
+    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
     heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
     (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
     the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
@@ -215,27 +212,26 @@ def astar_kernel(
         else:
             f_cur = hk[0, 0]
             node, size = heap_pop(hk, hn, size)
-        if pool[node].flags != FLAG_OPEN:
+        if flags[node] != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
         block = node // n_states
         a = node - block * n_states
         cell = block_cell[block]
-        g_node = pool[node].g
+        g_node = g[node]
         if cell == goal_flat and (goal_direction < 0 or last_direction[a] == goal_direction):
-            pool[node].flags = FLAG_CLOSED
+            flags[node] = FLAG_CLOSED
             expansions += 1
             counters[C_GOAL] = node
             status = STATUS_FOUND
             break
-        if _dominated(pool, block * n_states, g_node, dom_count[a], dom_state[a], dom_margin[a]):
-            pool[node].flags = FLAG_PRUNED
+        if _dominated(flags, g, block * n_states, g_node, dom_count[a], dom_state[a], dom_margin[a]):
+            flags[node] = FLAG_PRUNED
             continue
-        pool[node].flags = FLAG_CLOSED
+        flags[node] = FLAG_CLOSED
         expansions += 1
         has_successor = False
         for k in range(succ_count[a]):
-            d = succ_direction[a, k]
-            c2 = cell + offsets[d]
+            c2 = cell + offsets[succ_direction[a, k]]
             hv = h[c2]
             if hv != hv:
                 hv = bfs_extend(h, bfs_queue, bfs_todo, offsets, bfs_state, w_n, c2)
@@ -246,16 +242,16 @@ def astar_kernel(
             n2 = b2 * n_states + a2
             fl = FLAG_UNSEEN
             if b2 >= 0:
-                fl = pool[n2].flags
+                fl = flags[n2]
                 if fl == FLAG_FORBIDDEN:
                     continue
             has_successor = True
             if fl >= FLAG_CLOSED:
                 continue
             g2 = g_node + succ_cost[a, k]
-            if fl == FLAG_OPEN and g2 >= pool[n2].g:
+            if fl == FLAG_OPEN and g2 >= g[n2]:
                 continue
-            if b2 >= 0 and _dominated(pool, b2 * n_states, g2, dom_count[a2], dom_state[a2], dom_margin[a2]):
+            if b2 >= 0 and _dominated(flags, g, b2 * n_states, g2, dom_count[a2], dom_state[a2], dom_margin[a2]):
                 continue
             if b2 < 0:  # first visit of this cell: hand out the next block
                 b2 = n_blocks
@@ -263,10 +259,9 @@ def astar_kernel(
                 block_cell[b2] = c2
                 n_blocks += 1
                 n2 = b2 * n_states + a2
-            rec = pool[n2]
-            rec.g = g2
-            rec.parent = a * 8 + d
-            rec.flags = FLAG_OPEN
+            g[n2] = g2
+            parent[n2] = node
+            flags[n2] = FLAG_OPEN
             f2 = g2 + hv
             if f2 <= f_cur:
                 stack[n_stack] = n2
@@ -274,7 +269,7 @@ def astar_kernel(
             else:
                 size = heap_push(hk, hn, size, f2, hv, n2)
         if not has_successor:
-            pool[node].flags = FLAG_DEAD
+            flags[node] = FLAG_DEAD
     counters[C_HEAP] = size
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
@@ -401,47 +396,38 @@ def fill_euclidean(out, free, width, q0, r0, goal_q, goal_r, w_n):
 
 
 @njit(cache=True)
-def release(cell_block, block_cell, pool, n_blocks, n_states):
+def release(cell_block, block_cell, flags, n_blocks, n_states):
     """Reset the touched part of a workspace (cell -> block map, pool flags) for reuse."""
     for b in range(n_blocks):
         cell_block[block_cell[b]] = -1
-    for i in range(n_blocks * n_states):
-        pool[i].flags = 0
+    flags[: n_blocks * n_states] = 0
 
 
 @njit(cache=True)
-def parent_node(pool, node, block_cell, cell_block, n_states, offsets):
-    """Pool index of the parent of pool entry ``node`` (-1 for the start)."""
-    p = pool[node].parent
-    if p < 0:
-        return -1
-    cell = block_cell[node // n_states] - offsets[p & 7]
-    return cell_block[cell] * n_states + (p >> 3)
-
-
-@njit(cache=True)
-def trace_path(pool, goal_node, block_cell, cell_block, n_states, offsets, step_kappa):
-    """The path to ``goal_node`` following parent links: (flat cells (N+1,) int64 from the start,
-    step directions (N,) int64, sum of step_kappa along it, added from the start like
+def trace_path(parent, goal_node, block_cell, n_states, offsets, step_kappa):
+    """The path to ``goal_node`` following parent pointers: (flat cells (N+1,) int64 from the
+    start, step directions (N,) int64, sum of step_kappa along it, added from the start like
     MotionModel.run)."""
     length = 1
     s = goal_node
-    while pool[s].parent >= 0:
-        s = parent_node(pool, s, block_cell, cell_block, n_states, offsets)
+    while parent[s] >= 0:
+        s = parent[s]
         length += 1
     nodes = np.empty(length, dtype=np.int64)
     s = goal_node
     for i in range(length - 1, -1, -1):
         nodes[i] = s
-        s = parent_node(pool, s, block_cell, cell_block, n_states, offsets)
+        s = parent[s]
     flat = np.empty(length, dtype=np.int64)
     for i in range(length):
         flat[i] = block_cell[nodes[i] // n_states]
     directions = np.empty(length - 1, dtype=np.int64)
     kappa = 0.0
     for i in range(length - 1):
-        p = pool[nodes[i + 1]].parent
-        d = p & 7
+        step = flat[i + 1] - flat[i]
+        d = 0
+        while offsets[d] != step:
+            d += 1
         directions[i] = d
-        kappa += step_kappa[p >> 3, d]
+        kappa += step_kappa[nodes[i] % n_states, d]
     return flat, directions, kappa
