@@ -56,7 +56,7 @@ _LOCAL = threading.local()
 #: Dominators per automaton state the kernel tests (those with the smallest margins): any subset
 #: is sound, and a derived model has up to ~100 per state, too many to test on every step.
 _MAX_DOMINATORS = 8
-_DOMINATORS: dict[int, tuple[MotionModel, np.ndarray, np.ndarray, np.ndarray]] = {}
+_DOMINATORS: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def _workspace() -> "_Workspace":
@@ -123,10 +123,11 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
 def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per automaton state its dominators for the kernel: count (A,) int32, states (A, K) int32
     and margins (A, K) float64 in step_kappa units, smallest margin first (ties by state), at most
-    _MAX_DOMINATORS. Cached per model object (models are immutable)."""
-    hit = _DOMINATORS.get(id(mm))
-    if hit is not None and hit[0] is mm:
-        return hit[1], hit[2], hit[3]
+    _MAX_DOMINATORS. Cached by the model's tables (some callers build a new model per search)."""
+    key = (mm.next_state.tobytes(), mm.step_kappa.tobytes(), mm.last_direction.tobytes())
+    hit = _DOMINATORS.get(key)
+    if hit is not None:
+        return hit
     margins = dominance_margins(mm)
     np.fill_diagonal(margins, np.inf)  # a state does not dominate itself
     order = np.argsort(margins, axis=0, kind="stable")[:_MAX_DOMINATORS]
@@ -136,7 +137,7 @@ def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     values = np.ascontiguousarray(np.where(np.isfinite(chosen), chosen, 0.0).T)
     if len(_DOMINATORS) >= 32:  # a bound on memory for callers that build many models
         _DOMINATORS.clear()
-    _DOMINATORS[id(mm)] = (mm, count, states, values)
+    _DOMINATORS[key] = (count, states, values)
     return count, states, values
 
 
