@@ -28,6 +28,8 @@ from .search_kernel import (
     C_GOAL,
     C_HEAP,
     C_STACK,
+    C_TOP,
+    C_FREE,
     FLAG_CLOSED,
     FLAG_DEAD,
     FLAG_FORBIDDEN,
@@ -53,6 +55,9 @@ _CHUNK = 1 << 17
 _INITIAL_HEAP = 1 << 14
 _INITIAL_BLOCKS = 1 << 12
 _LOCAL = threading.local()
+#: Largest bucket ring of the bucket open list (slots = (max step cost + w_n) / quantum, rounded
+#: up to a power of two); finer quanta use the heap.
+_MAX_BUCKETS = 1 << 12
 #: Dominators per automaton state the kernel tests (those with the smallest margins): any subset
 #: is sound, and a derived model has up to ~100 per state, too many to test on every step.
 _MAX_DOMINATORS = 8
@@ -139,6 +144,26 @@ def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         _DOMINATORS.clear()
     _DOMINATORS[key] = (count, states, values)
     return count, states, values
+
+
+def open_list_quantum(heuristic: str, w_n: float, step_costs: np.ndarray) -> tuple[float, int]:
+    """(1 / q, ring slots W) for the kernel's bucket open list, or (0.0, 1) for its heap.
+
+    Buckets need every f to be an exact multiple of q: q a power of two of which w_n (so every
+    obstacle_aware h, w_n x steps) and every admissible step cost ``step_costs`` (1-D float64)
+    are whole multiples, the largest such q; euclidean h are not multiples of anything. W must
+    exceed (max step cost + w_n) / q (the open f range) and stay <= _MAX_BUCKETS.
+    """
+    if heuristic != "obstacle_aware":
+        return 0.0, 1
+    values = np.append(step_costs, w_n)
+    for e in range(10, -31, -1):  # scaling by a power of two is exact, so the test is exact
+        scaled = np.ldexp(values, -e)
+        if np.all(scaled == np.round(scaled)):
+            span = float(np.ldexp(values.max() + w_n, -e))
+            slots = 1 << int(math.ceil(math.log2(span + 2.0)))
+            return (float(np.ldexp(1.0, -e)), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
+    return 0.0, 1
 
 
 def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
@@ -265,6 +290,7 @@ class _Workspace:
         self._new_pool(_INITIAL_BLOCKS * 67)
         self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
         self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
+        self.bucket_next = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
         self.bfs_state = np.zeros(4, dtype=np.int64)
@@ -312,6 +338,7 @@ class _Workspace:
             self._new_pool(_INITIAL_BLOCKS * 67)
             self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
             self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
+            self.bucket_next = self.bucket_next[:_INITIAL_HEAP].copy()
             self.stack = self.stack[:_INITIAL_HEAP].copy()
 
     def state(self, flat: int, a: int) -> int:
@@ -326,17 +353,18 @@ class _Workspace:
         return b * self.n_states + a
 
     def push_start(self, node: int, h: float) -> None:
-        """Seed the empty heap with the start state (g = 0, so f = h)."""
-        self.heap_keys[0] = (h, h)
-        self.heap_nodes[0] = node
-        self.counters[C_HEAP] = 1
-        self.f_current[0] = -np.inf
+        """Seed the kernel's LIFO with the start state (g = 0, so f = h), the open list empty."""
+        self.stack[0] = node
+        self.counters[C_STACK] = 1
+        self.counters[C_FREE] = -1
+        self.f_current[0] = h
 
     def grow(self) -> None:
         """Double the heap and/or the pool when the next expansion might not fit."""
-        if int(self.counters[C_HEAP]) + 6 > len(self.heap_nodes):
+        if max(int(self.counters[C_HEAP]), int(self.counters[C_TOP])) + 6 > len(self.heap_nodes):
             self.heap_keys = np.concatenate([self.heap_keys, np.empty_like(self.heap_keys)])
             self.heap_nodes = np.concatenate([self.heap_nodes, np.empty_like(self.heap_nodes)])
+            self.bucket_next = np.concatenate([self.bucket_next, np.empty_like(self.bucket_next)])
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
@@ -472,6 +500,9 @@ def _run(
     if forbidden_states:  # a forbidden state can cut a dominator's continuation: no pruning
         dom_count = np.zeros_like(dom_count)
     dom_margin = w_kappa * dom_margin
+    admissible = np.arange(6)[None, :] < succ_count[:, None]
+    inv_quantum, slots = open_list_quantum(heuristic, w_n, succ_cost[admissible])
+    bucket_head = np.full(slots, -1, dtype=np.int64)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -497,7 +528,8 @@ def _run(
             offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
             dom_count, dom_state, dom_margin,
             h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes,
+            inv_quantum, bucket_head, ws.bucket_next, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:

@@ -32,9 +32,10 @@ STATUS_EXHAUSTED = 1  # open list empty: no path
 STATUS_BUDGET = 2  # expansion budget of this call used up; call again
 STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 
-# counters[]: heap size, expansions, goal pool index, blocks in use, stack size
-C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
-N_COUNTERS = 5
+# counters[]: open-list entries (heap size), expansions, goal pool index, blocks in use, stack
+# size, and for the bucket open list its entries' high-water mark and free-list head (-1 = none)
+C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK, C_TOP, C_FREE = 0, 1, 2, 3, 4, 5, 6
+N_COUNTERS = 7
 
 
 @njit(cache=True, inline="always")
@@ -155,6 +156,9 @@ def astar_kernel(
     flags,
     hk,
     hn,
+    inv_quantum,
+    bucket_head,
+    bucket_next,
     stack,
     f_current,
     counters,
@@ -167,13 +171,26 @@ def astar_kernel(
     int32; dom_count (A,) int32, dom_state (A, K) int32, dom_margin (A, K) float64 the dominators
     of each automaton state (below; all counts 0 turn pruning off); h (P,) float64 heuristic per
     padded cell, inf for cells that are not free or cannot reach the goal (so one array answers
-    both), NaN where the lazy obstacle-aware BFS has not been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
-    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
-    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
-    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
-    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
-    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
-    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
+    both), NaN where the lazy obstacle-aware BFS has not been yet (``bfs_*`` its queue, todo
+    mask and state, ``w_n`` its step; see ``bfs_begin``); goal_direction -1 for any. cell_block
+    (P,) int32; block_cell (B,) int64; g (B * A,) float64, parent (B * A,) int64, flags (B * A,)
+    uint8 the pool; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``, the f of
+    the last state taken from the open list (the caller seeds the start there, with its h);
+    counters (N_COUNTERS,) int64 carried between calls. Returns a STATUS_* code; on FOUND the goal
+    pool index is counters[C_GOAL].
+
+    The open list is one of two, both deterministic:
+
+    * ``inv_quantum`` == 0: the binary heap hk (C, 2) float64 keys, hn (C,) int64 nodes, keyed
+      (f, h): ties in f pop the deeper state first, full ties in the heap's own order;
+    * ``inv_quantum`` = 1 / q > 0, for a power of two q of which every step cost and every h is a
+      whole multiple (so every f is one, exactly): a bucket queue, one LIFO list per f value.
+      With a consistent heuristic whose h changes by at most w_n per step, an open f lies in
+      (f_current, f_current + max step cost + w_n], so W = bucket_head.shape[0] (a power of two
+      > that range / q) ring slots hold every open f apart; bucket_head (W,) int64 (-1 = empty),
+      entry e holds node hn[e] and the next entry bucket_next[e] (C,) int64. Push and pop are
+      O(1) (the heap's sift through ~16 levels was about half of the search's time); ties in f
+      pop the latest state first.
 
     States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
     are expanded next: with a consistent heuristic their g is already final and no open state has
@@ -189,7 +206,11 @@ def astar_kernel(
     states break the continuation argument: the caller turns pruning off with them.
     """
     n_states = last_direction.shape[0]
-    heap_cap = hk.shape[0]
+    heap_cap = hn.shape[0]
+    buckets = inv_quantum > 0.0
+    slot_mask = bucket_head.shape[0] - 1
+    top = counters[C_TOP]
+    free = counters[C_FREE]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
     n_stack = counters[C_STACK]
@@ -203,12 +224,28 @@ def astar_kernel(
         if expansions >= stop:
             status = STATUS_BUDGET
             break
-        if size + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
+        if max(size, top) + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
             status = STATUS_GROW
             break
         if n_stack > 0:
             n_stack -= 1
             node = stack[n_stack]
+        elif buckets:
+            level = np.int64(f_cur * inv_quantum)  # entries with f = f_cur may be left
+            for _ in range(slot_mask):  # the next open f is fewer than W - 1 levels on (see above)
+                if bucket_head[level & slot_mask] >= 0:
+                    break
+                level += 1
+            if bucket_head[level & slot_mask] < 0:
+                raise RuntimeError("bucket open list: no open f within its ring (inconsistent heuristic)")
+            f_cur = level / inv_quantum
+            slot = level & slot_mask
+            e = bucket_head[slot]
+            node = hn[e]
+            bucket_head[slot] = bucket_next[e]
+            bucket_next[e] = free
+            free = e
+            size -= 1
         else:
             f_cur = hk[0, 0]
             node, size = heap_pop(hk, hn, size)
@@ -266,6 +303,18 @@ def astar_kernel(
             if f2 <= f_cur:
                 stack[n_stack] = n2
                 n_stack += 1
+            elif buckets:
+                e = free
+                if e >= 0:
+                    free = bucket_next[e]
+                else:
+                    e = top
+                    top += 1
+                slot = np.int64(f2 * inv_quantum) & slot_mask
+                hn[e] = n2
+                bucket_next[e] = bucket_head[slot]
+                bucket_head[slot] = e
+                size += 1
             else:
                 size = heap_push(hk, hn, size, f2, hv, n2)
         if not has_successor:
@@ -274,6 +323,8 @@ def astar_kernel(
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
     counters[C_STACK] = n_stack
+    counters[C_TOP] = top
+    counters[C_FREE] = free
     f_current[0] = f_cur
     return status
 

@@ -3,12 +3,14 @@
 The obstacle-aware heuristic is checked against a plain-Python BFS written here, value for value
 (the kernel no longer takes the maximum with the euclidean distance, so that maximum must never
 bind); consistency is checked on every edge of random maps; the compacted successor tables and
-the path's curvature sum are checked against the MotionModel they come from.
+the path's curvature sum are checked against the MotionModel they come from; the bucket open
+list's quantum is hand-checked and its search cost compared with the heap's.
 """
 
 from __future__ import annotations
 
 import collections
+import importlib
 import random
 
 import numpy as np
@@ -160,3 +162,45 @@ def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
         assert value == full[flat]
         known = ~np.isnan(h)
         assert np.array_equal(h[known], full[known])  # nothing read so far differs from the full array
+
+
+def test_open_list_quantum_hand_checked():
+    from planner.search import open_list_quantum
+
+    # c3 curvature_penalty, w_kappa 5: steps cost 1, 1.5, 2, 6; open f span (6 + 1) / 0.5 = 14 levels
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0, 1.5, 2.0, 6.0])) == (2.0, 16)
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0])) == (1.0, 4)  # unconstrained
+    assert open_list_quantum("obstacle_aware", 0.5, np.array([0.5, 0.75])) == (4.0, 8)
+    # no power-of-two quantum: 1 + 5 * 0.087, and 0.5 + 12 * 0.1 = 1.7000000000000002
+    assert open_list_quantum("obstacle_aware", 1.0, 1.0 + 5.0 * np.array([0.0, 0.087])) == (0.0, 1)
+    assert open_list_quantum("obstacle_aware", 0.5, 0.5 + 12.0 * np.array([0.0, 0.1])) == (0.0, 1)
+    # euclidean h is no multiple of anything; a ring wider than 4096 slots is not used
+    assert open_list_quantum("euclidean", 1.0, np.array([1.0, 2.0])) == (0.0, 1)
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0, 1.0 + 2.0**-12])) == (0.0, 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bucket_and_heap_open_lists_find_the_same_cost(seed, monkeypatch):
+    search_module = importlib.import_module("planner.search")
+
+    rng = random.Random(400 + seed)
+    cases = []
+    for _ in range(25):
+        grid, goal = grid_and_goal(rng, 24, 0.35)
+        if goal is None:
+            continue
+        free = grid.cells(CellState.FREE)
+        start = tuple(int(v) for v in free[rng.randrange(len(free))])
+        model = rng.choice([c3_model(), unconstrained_model(), auto_model(10.0)])
+        sd = rng.choice([None, 2]) if model.tracks_direction else None
+        cases.append((grid, start, goal, dict(model=model, start_direction=sd, w_n=rng.choice([1.0, 0.5]),
+                                              w_kappa=rng.choice([5.0, 0.0, 2.0]))))  # fmt: skip
+    bucket = [search(grid, s, g, **kw) for grid, s, g, kw in cases]
+    assert any(search_module.open_list_quantum("obstacle_aware", kw["w_n"], np.array([1.0]))[0] > 0
+               for *_, kw in cases)  # fmt: skip
+    monkeypatch.setattr(search_module, "open_list_quantum", lambda *args: (0.0, 1))
+    heap = [search(grid, s, g, **kw) for grid, s, g, kw in cases]
+    for a, b in zip(bucket, heap):
+        assert a.status is b.status
+        if a.status.value == "ok":
+            assert a.cost_total == pytest.approx(b.cost_total, abs=1e-9)
