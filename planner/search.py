@@ -149,21 +149,19 @@ def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def open_list_quantum(heuristic: str, w_n: float, step_costs: np.ndarray) -> tuple[float, int]:
     """(1 / q, ring slots W) for the kernel's bucket open list, or (0.0, 1) for its heap.
 
-    Buckets need every f to be an exact multiple of q: q a power of two of which w_n (so every
-    obstacle_aware h, w_n x steps) and every admissible step cost ``step_costs`` (1-D float64)
-    are whole multiples, the largest such q; euclidean h are not multiples of anything. W must
-    exceed (max step cost + w_n) / q (the open f range) and stay <= _MAX_BUCKETS.
+    Buckets need every f to be an exact multiple of q: q the largest power of two of which w_n
+    (so every obstacle_aware h, w_n x steps) and every admissible step cost ``step_costs`` (1-D
+    float64, > 0) are whole multiples; euclidean h are not multiples of anything. W must exceed
+    (max step cost + w_n) / q (the open f range) and stay <= _MAX_BUCKETS.
     """
     if heuristic != "obstacle_aware":
         return 0.0, 1
-    values = np.append(step_costs, w_n)
-    for e in range(10, -31, -1):  # scaling by a power of two is exact, so the test is exact
-        scaled = np.ldexp(values, -e)
-        if np.all(scaled == np.round(scaled)):
-            span = float(np.ldexp(values.max() + w_n, -e))
-            slots = 1 << int(math.ceil(math.log2(span + 2.0)))
-            return (float(np.ldexp(1.0, -e)), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
-    return 0.0, 1
+    values = [float(v) for v in np.unique(np.append(step_costs, w_n))]
+    # a float is p / 2**k exactly; its power-of-two part is 2**(trailing zeros of p - k)
+    exponent = min((p & -p).bit_length() - d.bit_length() for p, d in map(float.as_integer_ratio, values))
+    span = math.ldexp(values[-1] + w_n, -exponent)
+    slots = 1 << math.ceil(math.log2(span + 2.0))
+    return (math.ldexp(1.0, -exponent), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
 
 
 def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
