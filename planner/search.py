@@ -34,7 +34,6 @@ from .search_kernel import (
     FLAG_DEAD,
     FLAG_FORBIDDEN,
     FLAG_OPEN,
-    FLAG_PRUNED,
     N_COUNTERS,
     STATUS_BUDGET,
     STATUS_EXHAUSTED,
@@ -380,11 +379,11 @@ class _Workspace:
         cells = grid.cell_of_flat(self.block_cell[:n_blocks])
         rows, cols = cells[:, 1] - grid.r0, cells[:, 0] - grid.q0
         any_open = (per_block == FLAG_OPEN).any(axis=1)
-        any_closed = ((per_block == FLAG_CLOSED) | (per_block == FLAG_PRUNED)).any(axis=1)
+        any_closed = (per_block == FLAG_CLOSED).any(axis=1)
         any_dead = (per_block == FLAG_DEAD).any(axis=1)
         states = np.where(grid.states == CellState.FREE, TraceState.FREE, TraceState.OCCUPIED).astype(np.uint8)
         # a cell with an open state is OPEN; else DEAD when all its expanded states are dead;
-        # else CLOSED when any state was expanded or pruned (taken from the open list)
+        # else CLOSED when any state was expanded
         code = np.full(n_blocks, TraceState.FREE, dtype=np.uint8)
         code[any_closed | any_dead] = TraceState.CLOSED
         code[any_dead & ~any_closed] = TraceState.DEAD

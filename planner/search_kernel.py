@@ -25,7 +25,6 @@ FLAG_OPEN = 1
 FLAG_CLOSED = 2
 FLAG_DEAD = 3  # closed, and no admissible step to a free cell from it
 FLAG_FORBIDDEN = 4  # never used (set by the caller before the search)
-FLAG_PRUNED = 5  # taken from the open list but dominated (see astar_kernel): closed, not expanded
 
 STATUS_FOUND = 0
 STATUS_EXHAUSTED = 1  # open list empty: no path
@@ -96,9 +95,9 @@ def heap_pop(hk, hn, size):
 
 @njit(cache=True, inline="always")
 def _dominated(flags, gs, base, g, count, states, margins):
-    """True when a live state of the block at pool index ``base`` dominates cost ``g`` (see
-    astar_kernel): FLAG_OPEN, FLAG_CLOSED and FLAG_DEAD are live; pruned states are not, so a
-    chain of prunings always ends at a state that is still searched."""
+    """True when a state of the block at pool index ``base`` that has been reached (open, closed
+    or dead: its g is the cost of a path the search keeps) dominates cost ``g`` (see
+    astar_kernel)."""
     for k in range(count):
         i = base + states[k]
         if flags[i] != FLAG_UNSEEN and flags[i] <= FLAG_DEAD and gs[i] + margins[k] <= g:
@@ -197,13 +196,14 @@ def astar_kernel(
     a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
     on straight runs, where f stays constant.
 
-    Dominance pruning: a state (cell, a) at cost g is dropped (not opened, or when taken from the
-    open list marked FLAG_PRUNED and not expanded) when a live (open or expanded, not pruned)
-    state (cell, b) with b = dom_state[a, k] has g_b + dom_margin[a, k] <= g. The caller passes
-    margins w_kappa * motion_model.dominance_margins (every continuation from (cell, a) is one
-    from (cell, b), at most that much dearer), so some optimal path survives and the search
-    stays exact; only which of several equal-cost paths is returned can change. Forbidden
-    states break the continuation argument: the caller turns pruning off with them.
+    Dominance pruning: a successor (cell, a) at cost g is not opened when a reached state
+    (cell, b), b = dom_state[a, k], has g_b + dom_margin[a, k] <= g. The caller passes margins
+    w_kappa * motion_model.dominance_margins (every continuation from (cell, a) is one from
+    (cell, b), at most that much dearer, ending with the same last direction), so some optimal
+    path survives and the search stays exact; only which of several equal-cost paths is returned
+    can change. (Testing again when a state is taken from the open list pruned 2 % more states
+    and cost 5 % more time.) Forbidden states break the continuation argument: the caller turns
+    pruning off with them.
     """
     n_states = last_direction.shape[0]
     heap_cap = hn.shape[0]
@@ -251,21 +251,16 @@ def astar_kernel(
             node, size = heap_pop(hk, hn, size)
         if flags[node] != FLAG_OPEN:
             continue  # a stale duplicate of a state already closed with a smaller g
+        flags[node] = FLAG_CLOSED
+        expansions += 1
         block = node // n_states
         a = node - block * n_states
         cell = block_cell[block]
-        g_node = g[node]
         if cell == goal_flat and (goal_direction < 0 or last_direction[a] == goal_direction):
-            flags[node] = FLAG_CLOSED
-            expansions += 1
             counters[C_GOAL] = node
             status = STATUS_FOUND
             break
-        if _dominated(flags, g, block * n_states, g_node, dom_count[a], dom_state[a], dom_margin[a]):
-            flags[node] = FLAG_PRUNED
-            continue
-        flags[node] = FLAG_CLOSED
-        expansions += 1
+        g_node = g[node]
         has_successor = False
         for k in range(succ_count[a]):
             c2 = cell + offsets[succ_direction[a, k]]
