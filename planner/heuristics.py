@@ -63,7 +63,7 @@ def fill_heuristic(
         if bfs_state is not None:
             bfs_state[:] = 0  # nothing to continue
     elif name == "obstacle_aware":
-        goal_flat = int(grid.flat_index(np.array([goal]))[0])
+        goal_flat = (gr - grid.r0 + 1) * grid.padded_width + (gq - grid.q0 + 1)  # grid.flat_index
         if bfs_state is None:
             fill_obstacle_aware(out, queue, todo, free, grid.neighbour_offsets(), goal_flat, float(w_n))
         else:

@@ -12,6 +12,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from hexgrid import CellState, Hex, HexGrid, direction_between
 from .errors import PlannerError
 from .heuristics import HEURISTICS, fill_heuristic
 from .motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
-from .primitives import PRIMITIVE_ID_OF_TRIPLE
+from .primitives import COST_TABLE_NAMES, PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
     C_BLOCKS,
@@ -61,6 +62,8 @@ _MAX_BUCKETS = 1 << 12
 #: is sound, and a derived model has up to ~100 per state, too many to test on every step.
 _MAX_DOMINATORS = 8
 _DOMINATORS: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_TABLES: dict[tuple, "_KernelTables"] = {}
+_C3_BY_NAME: dict[str, MotionModel] = {name: c3_model(name) for name in COST_TABLE_NAMES}
 
 
 def _workspace() -> "_Workspace":
@@ -112,6 +115,8 @@ def _as_number(value: object, what: str, *, positive: bool) -> float:
 def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -> MotionModel:
     if isinstance(model, MotionModel):
         return model
+    if model == "c3" and isinstance(costs, str) and costs in _C3_BY_NAME:
+        return _C3_BY_NAME[costs]  # c3_model(name) re-reads the table each call
     if model == "c3":
         try:
             return c3_model(costs)
@@ -124,11 +129,16 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
     )
 
 
-def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _model_key(mm: MotionModel) -> tuple[bytes, bytes, bytes]:
+    """A model's identity for the caches below: its tables (some callers build a new model per
+    search)."""
+    return mm.next_state.tobytes(), mm.step_kappa.tobytes(), mm.last_direction.tobytes()
+
+
+def _dominators(key: tuple[bytes, bytes, bytes], mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per automaton state its dominators for the kernel: count (A,) int32, states (A, K) int32
     and margins (A, K) float64 in step_kappa units, smallest margin first (ties by state), at most
-    _MAX_DOMINATORS. Cached by the model's tables (some callers build a new model per search)."""
-    key = (mm.next_state.tobytes(), mm.step_kappa.tobytes(), mm.last_direction.tobytes())
+    _MAX_DOMINATORS. Cached by the model's ``key``."""
     hit = _DOMINATORS.get(key)
     if hit is not None:
         return hit
@@ -143,6 +153,38 @@ def _dominators(mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         _DOMINATORS.clear()
     _DOMINATORS[key] = (count, states, values)
     return count, states, values
+
+
+class _KernelTables(NamedTuple):
+    """The kernel's model inputs for one (model, w_n, w_kappa, heuristic)."""
+
+    succ_count: np.ndarray
+    succ_direction: np.ndarray
+    succ_state: np.ndarray
+    succ_cost: np.ndarray
+    dom_count: np.ndarray
+    dom_state: np.ndarray
+    dom_margin: np.ndarray  # in cost units: w_kappa x dominance margin
+    inv_quantum: float
+    slots: int
+
+
+def _kernel_tables(mm: MotionModel, w_n: float, w_kappa: float, heuristic: str) -> _KernelTables:
+    """Successor, dominator and open-list tables, cached (building them cost ~0.2 ms a query)."""
+    key = _model_key(mm)
+    full = (key, w_n, w_kappa, heuristic)
+    hit = _TABLES.get(full)
+    if hit is not None:
+        return hit
+    succ = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
+    dom_count, dom_state, dom_margin = _dominators(key, mm)
+    admissible = np.arange(6)[None, :] < succ[0][:, None]
+    tables = _KernelTables(*succ, dom_count, dom_state, w_kappa * dom_margin,
+                           *open_list_quantum(heuristic, w_n, succ[3][admissible]))  # fmt: skip
+    if len(_TABLES) >= 64:
+        _TABLES.clear()
+    _TABLES[full] = tables
+    return tables
 
 
 def open_list_quantum(heuristic: str, w_n: float, step_costs: np.ndarray) -> tuple[float, int]:
@@ -492,14 +534,11 @@ def _run(
     fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n, ws.bfs_state)
     start_flat = _flat(grid, start_c)
     goal_flat = _flat(grid, goal_c)
-    succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
-    dom_count, dom_state, dom_margin = _dominators(mm)
+    tables = _kernel_tables(mm, w_n, w_kappa, heuristic)
+    dom_count = tables.dom_count
     if forbidden_states:  # a forbidden state can cut a dominator's continuation: no pruning
         dom_count = np.zeros_like(dom_count)
-    dom_margin = w_kappa * dom_margin
-    admissible = np.arange(6)[None, :] < succ_count[:, None]
-    inv_quantum, slots = open_list_quantum(heuristic, w_n, succ_cost[admissible])
-    bucket_head = np.full(slots, -1, dtype=np.int64)
+    bucket_head = np.full(tables.slots, -1, dtype=np.int64)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -522,11 +561,11 @@ def _run(
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
-            dom_count, dom_state, dom_margin,
+            offsets, tables.succ_count, tables.succ_direction, tables.succ_state, tables.succ_cost,
+            mm.last_direction, dom_count, tables.dom_state, tables.dom_margin,
             h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
             ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes,
-            inv_quantum, bucket_head, ws.bucket_next, ws.stack,
+            tables.inv_quantum, bucket_head, ws.bucket_next, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:
