@@ -9,10 +9,12 @@ to cells x A) and stays dense, which avoids page-fault storms on large maps. Per
 caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
 FLAG_* below, zero-initialised).
 
-The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
-h) first and everything is deterministic. The kernel is resumable: it returns after
-``budget`` expansions, or when the heap or the pool might overflow, with all its state in the
-caller's arrays, so Python can check the clock and grow arrays between calls.
+The open list is a ring of per-f LIFO buckets when every f is a whole multiple of a power of two
+(the default c3 costs with the obstacle-aware heuristic), else an array binary heap keyed by
+(f, h); both are deterministic (see astar_kernel). Dominated successors are not opened (see
+astar_kernel and motion_model.dominance_margins). The kernel is resumable: it returns after
+``budget`` expansions, or when the open list or the pool might overflow, with all its state in
+the caller's arrays, so Python can check the clock and grow arrays between calls.
 """
 
 from __future__ import annotations

@@ -204,3 +204,29 @@ def test_bucket_and_heap_open_lists_find_the_same_cost(seed, monkeypatch):
         assert a.status is b.status
         if a.status.value == "ok":
             assert a.cost_total == pytest.approx(b.cost_total, abs=1e-9)
+
+
+@pytest.mark.parametrize("heuristic", ["obstacle_aware", "euclidean"])  # bucket list, heap
+def test_chunked_calls_and_growing_arrays_change_nothing(heuristic, monkeypatch):
+    import threading
+
+    search_module = importlib.import_module("planner.search")
+    rng = random.Random(77)
+    cases = []
+    while len(cases) < 6:
+        grid = random_grid(rng, 40, 60, 0.2)
+        free = grid.cells(CellState.FREE)
+        s, g = (tuple(int(v) for v in free[rng.randrange(len(free))]) for _ in range(2))
+        cases.append((grid, s, g))
+    plain = [search(grid, s, g, heuristic=heuristic) for grid, s, g in cases]
+    # a fresh workspace with tiny arrays (grown many times) and a few expansions per kernel call
+    monkeypatch.setattr(search_module, "_LOCAL", threading.local())
+    monkeypatch.setattr(search_module, "_INITIAL_HEAP", 4)
+    monkeypatch.setattr(search_module, "_INITIAL_BLOCKS", 2)
+    monkeypatch.setattr(search_module, "_CHUNK", 7)
+    small = [search(grid, s, g, heuristic=heuristic) for grid, s, g in cases]
+    assert sum(r.expansions for r in plain) > 2000
+    for a, b in zip(plain, small):
+        assert a.status is b.status and a.expansions == b.expansions
+        if a.path is not None:
+            assert np.array_equal(a.path.cells, b.path.cells) and a.cost_total == b.cost_total
