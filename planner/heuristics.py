@@ -11,7 +11,7 @@ import numpy as np
 
 from hexgrid import CellState, HexGrid
 
-from .search_kernel import bfs_begin, fill_euclidean, fill_obstacle_aware
+from .search_kernel import DIST_NONE, bfs_begin, fill_euclidean, fill_obstacle_aware
 
 HEURISTICS: tuple[str, ...] = ("euclidean", "obstacle_aware")
 
@@ -24,7 +24,8 @@ def euclidean(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarray:
     it is computed in axial units.
     """
     out = np.empty((grid.height + 2) * grid.padded_width, dtype=np.float64)
-    fill_heuristic("euclidean", out, np.empty(0, np.int64), np.empty(0, np.bool_), None, grid, goal, w_n)
+    free = grid.padded_states() == CellState.FREE
+    fill_euclidean(out, free, grid.width, grid.q0, grid.r0, int(goal[0]), int(goal[1]), float(w_n))
     return out
 
 
@@ -34,39 +35,31 @@ def obstacle_aware(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarr
     search prune those cells. Returns float64 (P,) over the padded flat view."""
     n = (grid.height + 2) * grid.padded_width
     out = np.empty(n, dtype=np.float64)
-    fill_heuristic("obstacle_aware", out, np.empty(n, np.int64), np.empty(n, np.bool_), None, grid, goal, w_n)
+    free = grid.padded_states() == CellState.FREE
+    fill_obstacle_aware(out, np.empty(n, np.int32), np.empty(n, np.int64), free, grid.neighbour_offsets(),
+                        _goal_flat(grid, goal), float(w_n))  # fmt: skip
     return out
 
 
-def fill_heuristic(
-    name: str,
-    out: np.ndarray,
-    queue: np.ndarray,
-    todo: np.ndarray,
-    free: np.ndarray | None,
-    grid: HexGrid,
-    goal: tuple[int, int],
-    w_n: float,
-    bfs_state: np.ndarray | None = None,
-) -> None:
-    """Write the named heuristic into ``out`` (P,) float64, reusing caller buffers: ``queue`` (P,)
-    int64 and ``todo`` (P,) bool scratch (obstacle_aware only), ``free`` the padded free mask
-    (computed when None). With ``bfs_state`` ((4,) int64) obstacle_aware is only begun: ``out``
-    is NaN on free cells the BFS has not reached, and search_kernel.bfs_extend(out, queue, todo,
-    offsets, bfs_state, w_n, cell) continues it on demand (the search's kernel does).
-    Raises ValueError for an unknown name."""
-    gq, gr = int(goal[0]), int(goal[1])
-    if free is None:
-        free = grid.padded_states() == CellState.FREE
+def _goal_flat(grid: HexGrid, goal: tuple[int, int]) -> int:
+    return (int(goal[1]) - grid.r0 + 1) * grid.padded_width + (int(goal[0]) - grid.q0 + 1)  # grid.flat_index
+
+
+def begin_heuristic(
+    name: str, dist: np.ndarray, queue: np.ndarray, free: np.ndarray, grid: HexGrid, goal: tuple[int, int],
+    bfs_state: np.ndarray,
+) -> np.ndarray:
+    """Prepare the search kernel's heuristic inputs for the named heuristic: ``dist`` (P,) int32
+    (search_kernel.DIST_* or a BFS distance), ``queue`` (P,) int64 and ``bfs_state`` (2,) int64
+    the lazy BFS's buffers, ``free`` the padded free mask. obstacle_aware begins the BFS from the
+    goal (search_kernel.bfs_extend continues it on demand); euclidean marks every free cell 0
+    (nothing to compute) and returns the kernel's euclidean parameters, (5,) int64, which are
+    empty for obstacle_aware. Raises ValueError for an unknown name."""
     if name == "euclidean":
-        fill_euclidean(out, free, grid.width, grid.q0, grid.r0, gq, gr, float(w_n))
-        if bfs_state is not None:
-            bfs_state[:] = 0  # nothing to continue
-    elif name == "obstacle_aware":
-        goal_flat = (gr - grid.r0 + 1) * grid.padded_width + (gq - grid.q0 + 1)  # grid.flat_index
-        if bfs_state is None:
-            fill_obstacle_aware(out, queue, todo, free, grid.neighbour_offsets(), goal_flat, float(w_n))
-        else:
-            bfs_begin(out, queue, todo, free, goal_flat, bfs_state)
-    else:
-        raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")
+        np.copyto(dist, np.where(free, 0, DIST_NONE))
+        bfs_state[:] = 0  # nothing to continue
+        return np.array([grid.padded_width, grid.q0, grid.r0, int(goal[0]), int(goal[1])], dtype=np.int64)
+    if name == "obstacle_aware":
+        bfs_begin(dist, queue, free, _goal_flat(grid, goal), bfs_state)
+        return np.empty(0, dtype=np.int64)
+    raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")

@@ -19,7 +19,7 @@ import numpy as np
 from hexgrid import CellState, Hex, HexGrid, direction_between
 
 from .errors import PlannerError
-from .heuristics import HEURISTICS, fill_heuristic
+from .heuristics import HEURISTICS, begin_heuristic
 from .motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
 from .primitives import COST_TABLE_NAMES, PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
@@ -42,6 +42,7 @@ from .search_kernel import (
     STATUS_GROW,
     astar_kernel,
     bfs_extend,
+    heuristic_value,
     fill_free,
     release,
     successor_tables,
@@ -312,7 +313,7 @@ class _Workspace:
     """The kernel's mutable arrays, kept per thread and reused between searches.
 
     Fresh large arrays cost page faults (with transparent huge pages, zeroing 2 MB at a time),
-    which dominated small searches on large maps, so the per-cell buffers (free mask, heuristic,
+    which dominated small searches on large maps, so the per-cell buffers (free mask, BFS distances,
     BFS queue, cell -> block map), the per-state pool and the heap live here. Invariant between
     searches: ``cell_block`` is all -1 and ``flags`` all 0 (``end`` restores the touched part).
     """
@@ -323,16 +324,15 @@ class _Workspace:
         self.cells_cap = 0
         self.cell_block_all = np.empty(0, dtype=np.int32)
         self.free_all = np.empty(0, dtype=np.bool_)
-        self.h_all = np.empty(0, dtype=np.float64)
+        self.dist_all = np.empty(0, dtype=np.int32)
         self.queue_all = np.empty(0, dtype=np.int64)
-        self.todo_all = np.empty(0, dtype=np.bool_)
         self._new_pool(_INITIAL_BLOCKS * 67)
         self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
         self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.bucket_next = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
-        self.bfs_state = np.zeros(4, dtype=np.int64)
+        self.bfs_state = np.zeros(2, dtype=np.int64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
@@ -348,9 +348,8 @@ class _Workspace:
             self.cells_cap = n_cells
             self.cell_block_all = np.full(n_cells, -1, dtype=np.int32)
             self.free_all = np.empty(n_cells, dtype=np.bool_)
-            self.h_all = np.empty(n_cells, dtype=np.float64)
+            self.dist_all = np.empty(n_cells, dtype=np.int32)
             self.queue_all = np.empty(n_cells, dtype=np.int64)
-            self.todo_all = np.empty(n_cells, dtype=np.bool_)
         self.n_cells = n_cells
         self.n_states = n_states
         self.counters[:] = 0
@@ -361,9 +360,8 @@ class _Workspace:
         n = self.n_cells
         self.cell_block = self.cell_block_all[:n]
         self.free = self.free_all[:n]
-        self.h = self.h_all[:n]
+        self.dist = self.dist_all[:n]
         self.queue = self.queue_all[:n]
-        self.todo = self.todo_all[:n]
         blocks = len(self.g_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
         self.g = self.g_all[: blocks * self.n_states]
@@ -529,9 +527,9 @@ def _run(
 ) -> SearchResult:
     """The search proper on validated inputs, in the sized workspace ``ws``."""
     n_states = mm.n_states
-    free, h = ws.free, ws.h
+    free, dist = ws.free, ws.dist
     fill_free(grid.states, free)
-    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n, ws.bfs_state)
+    euclid = begin_heuristic(heuristic, dist, ws.queue, free, grid, goal_c, ws.bfs_state)
     start_flat = _flat(grid, start_c)
     goal_flat = _flat(grid, goal_c)
     tables = _kernel_tables(mm, w_n, w_kappa, heuristic)
@@ -550,20 +548,21 @@ def _run(
     if ws.flags[start_node] == FLAG_FORBIDDEN:
         return fail(Status.NO_VALID_PATH, "the start state itself is forbidden")
     offsets = grid.neighbour_offsets()
-    if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
+    start_steps = bfs_extend(dist, ws.queue, offsets, ws.bfs_state, start_flat)
+    if start_steps < 0:
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
     ws.g[start_node] = 0.0
     ws.parent[start_node] = -1
     ws.flags[start_node] = FLAG_OPEN
-    ws.push_start(start_node, float(h[start_flat]))
+    ws.push_start(start_node, heuristic_value(start_flat, start_steps, w_n, euclid))
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
             offsets, tables.succ_count, tables.succ_direction, tables.succ_state, tables.succ_cost,
             mm.last_direction, dom_count, tables.dom_state, tables.dom_margin,
-            h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
+            dist, ws.queue, ws.bfs_state, w_n, euclid, goal_flat, goal_dir_arg,
             ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes,
             tables.inv_quantum, bucket_head, ws.bucket_next, ws.stack,
             ws.f_current, ws.counters, _CHUNK,

@@ -10,6 +10,7 @@ list's quantum is hand-checked and its search cost compared with the heap's.
 from __future__ import annotations
 
 import collections
+import math
 import importlib
 import random
 
@@ -143,8 +144,8 @@ def test_reported_curvature_is_the_model_sum_along_the_path(seed):
 
 @pytest.mark.parametrize("seed", range(20))
 def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
-    from planner.heuristics import fill_heuristic
-    from planner.search_kernel import bfs_extend
+    from planner.heuristics import begin_heuristic
+    from planner.search_kernel import DIST_NONE, DIST_PENDING, bfs_extend, heuristic_value
 
     rng = random.Random(300 + seed)
     grid, goal = grid_and_goal(rng, 30, 0.4)
@@ -153,15 +154,36 @@ def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
     w_n = rng.choice([1.0, 0.45])
     full = obstacle_aware(grid, goal, w_n)
     n = len(full)
-    h, queue, todo, state = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_), np.empty(4, np.int64)
-    fill_heuristic("obstacle_aware", h, queue, todo, None, grid, goal, w_n, state)
-    assert np.all(np.isnan(h[np.isfinite(full)]) | (h[np.isfinite(full)] == full[np.isfinite(full)]))
+    free = grid.padded_states() == CellState.FREE
+    dist, queue, state = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(2, np.int64)
+    euclid = begin_heuristic("obstacle_aware", dist, queue, free, grid, goal, state)
+    goal_flat = grid.flat_index(np.array([goal]))[0]
+    assert dist[goal_flat] == 0 and np.all(dist[free & (np.arange(n) != goal_flat)] == DIST_PENDING)
+    assert np.all(dist[~free] == DIST_NONE)
     offsets = grid.neighbour_offsets()
     for flat in rng.sample(range(n), min(n, 60)):
-        value = h[flat] if not np.isnan(h[flat]) else bfs_extend(h, queue, todo, offsets, state, w_n, flat)
+        steps = dist[flat] if dist[flat] != DIST_PENDING else bfs_extend(dist, queue, offsets, state, flat)
+        value = heuristic_value(flat, steps, w_n, euclid) if steps >= 0 else math.inf
         assert value == full[flat]
-        known = ~np.isnan(h)
-        assert np.array_equal(h[known], full[known])  # nothing read so far differs from the full array
+        done = dist >= 0
+        # nothing known so far differs from the full array
+        assert np.array_equal(w_n * dist[done].astype(np.float64), full[done])
+
+
+def test_euclidean_heuristic_value_is_the_filled_one():
+    from planner.heuristics import begin_heuristic
+    from planner.search_kernel import DIST_NONE, heuristic_value
+
+    rng = random.Random(5)
+    grid, goal = grid_and_goal(rng, 20, 0.3)
+    full = euclidean(grid, goal, 0.7)
+    n = len(full)
+    free = grid.padded_states() == CellState.FREE
+    dist, state = np.empty(n, np.int32), np.empty(2, np.int64)
+    euclid = begin_heuristic("euclidean", dist, np.empty(n, np.int64), free, grid, goal, state)
+    assert np.all(dist[~free] == DIST_NONE) and np.all(dist[free] == 0)
+    for flat in np.flatnonzero(free):
+        assert heuristic_value(flat, 0, 0.7, euclid) == full[flat]
 
 
 def test_open_list_quantum_hand_checked():
