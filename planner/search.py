@@ -12,15 +12,16 @@ import math
 import threading
 import time
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from hexgrid import CellState, Hex, HexGrid, direction_between
 
 from .errors import PlannerError
-from .heuristics import HEURISTICS, fill_heuristic
-from .motion_model import MotionModel, c3_model, unconstrained_model
-from .primitives import PRIMITIVE_ID_OF_TRIPLE
+from .heuristics import HEURISTICS, begin_heuristic
+from .motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
+from .primitives import COST_TABLE_NAMES, PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
     C_BLOCKS,
@@ -28,6 +29,8 @@ from .search_kernel import (
     C_GOAL,
     C_HEAP,
     C_STACK,
+    C_TOP,
+    C_FREE,
     FLAG_CLOSED,
     FLAG_DEAD,
     FLAG_FORBIDDEN,
@@ -39,6 +42,7 @@ from .search_kernel import (
     STATUS_GROW,
     astar_kernel,
     bfs_extend,
+    heuristic_value,
     fill_free,
     release,
     successor_tables,
@@ -52,6 +56,15 @@ _CHUNK = 1 << 17
 _INITIAL_HEAP = 1 << 14
 _INITIAL_BLOCKS = 1 << 12
 _LOCAL = threading.local()
+#: Largest bucket ring of the bucket open list (slots = (max step cost + w_n) / quantum, rounded
+#: up to a power of two); finer quanta use the heap.
+_MAX_BUCKETS = 1 << 12
+#: Dominators per automaton state the kernel tests (those with the smallest margins): any subset
+#: is sound, and a derived model has up to ~100 per state, too many to test on every step.
+_MAX_DOMINATORS = 8
+_DOMINATORS: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_TABLES: dict[tuple, "_KernelTables"] = {}
+_C3_BY_NAME: dict[str, MotionModel] = {name: c3_model(name) for name in COST_TABLE_NAMES}
 
 
 def _workspace() -> "_Workspace":
@@ -103,6 +116,8 @@ def _as_number(value: object, what: str, *, positive: bool) -> float:
 def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -> MotionModel:
     if isinstance(model, MotionModel):
         return model
+    if model == "c3" and isinstance(costs, str) and costs in _C3_BY_NAME:
+        return _C3_BY_NAME[costs]  # c3_model(name) re-reads the table each call
     if model == "c3":
         try:
             return c3_model(costs)
@@ -113,6 +128,82 @@ def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -
     raise _Invalid(
         Status.INVALID_INPUT, f"unknown model {model!r}; choose one of {', '.join(MODEL_NAMES)} or pass a MotionModel"
     )
+
+
+def _model_key(mm: MotionModel) -> tuple[bytes, bytes, bytes]:
+    """A model's identity for the caches below: its tables (some callers build a new model per
+    search)."""
+    return mm.next_state.tobytes(), mm.step_kappa.tobytes(), mm.last_direction.tobytes()
+
+
+def _dominators(key: tuple[bytes, bytes, bytes], mm: MotionModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per automaton state its dominators for the kernel: count (A,) int32, states (A, K) int32
+    and margins (A, K) float64 in step_kappa units, smallest margin first (ties by state), at most
+    _MAX_DOMINATORS. Cached by the model's ``key``."""
+    hit = _DOMINATORS.get(key)
+    if hit is not None:
+        return hit
+    margins = dominance_margins(mm)
+    np.fill_diagonal(margins, np.inf)  # a state does not dominate itself
+    order = np.argsort(margins, axis=0, kind="stable")[:_MAX_DOMINATORS]
+    chosen = np.take_along_axis(margins, order, axis=0)  # (K, A)
+    count = np.isfinite(chosen).sum(axis=0).astype(np.int32)
+    states = np.ascontiguousarray(order.T, dtype=np.int32)
+    values = np.ascontiguousarray(np.where(np.isfinite(chosen), chosen, 0.0).T)
+    if len(_DOMINATORS) >= 32:  # a bound on memory for callers that build many models
+        _DOMINATORS.clear()
+    _DOMINATORS[key] = (count, states, values)
+    return count, states, values
+
+
+class _KernelTables(NamedTuple):
+    """The kernel's model inputs for one (model, w_n, w_kappa, heuristic)."""
+
+    succ_count: np.ndarray
+    succ_direction: np.ndarray
+    succ_state: np.ndarray
+    succ_cost: np.ndarray
+    dom_count: np.ndarray
+    dom_state: np.ndarray
+    dom_margin: np.ndarray  # in cost units: w_kappa x dominance margin
+    inv_quantum: float
+    slots: int
+
+
+def _kernel_tables(mm: MotionModel, w_n: float, w_kappa: float, heuristic: str) -> _KernelTables:
+    """Successor, dominator and open-list tables, cached (building them cost ~0.2 ms a query)."""
+    key = _model_key(mm)
+    full = (key, w_n, w_kappa, heuristic)
+    hit = _TABLES.get(full)
+    if hit is not None:
+        return hit
+    succ = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
+    dom_count, dom_state, dom_margin = _dominators(key, mm)
+    admissible = np.arange(6)[None, :] < succ[0][:, None]
+    tables = _KernelTables(*succ, dom_count, dom_state, w_kappa * dom_margin,
+                           *open_list_quantum(heuristic, w_n, succ[3][admissible]))  # fmt: skip
+    if len(_TABLES) >= 64:
+        _TABLES.clear()
+    _TABLES[full] = tables
+    return tables
+
+
+def open_list_quantum(heuristic: str, w_n: float, step_costs: np.ndarray) -> tuple[float, int]:
+    """(1 / q, ring slots W) for the kernel's bucket open list, or (0.0, 1) for its heap.
+
+    Buckets need every f to be an exact multiple of q: q the largest power of two of which w_n
+    (so every obstacle_aware h, w_n x steps) and every admissible step cost ``step_costs`` (1-D
+    float64, > 0) are whole multiples; euclidean h are not multiples of anything. W must exceed
+    (max step cost + w_n) / q (the open f range) and stay <= _MAX_BUCKETS.
+    """
+    if heuristic != "obstacle_aware":
+        return 0.0, 1
+    values = [float(v) for v in np.unique(np.append(step_costs, w_n))]
+    # a float is p / 2**k exactly; its power-of-two part is 2**(trailing zeros of p - k)
+    exponent = min((p & -p).bit_length() - d.bit_length() for p, d in map(float.as_integer_ratio, values))
+    span = math.ldexp(values[-1] + w_n, -exponent)
+    slots = 1 << math.ceil(math.log2(span + 2.0))
+    return (math.ldexp(1.0, -exponent), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
 
 
 def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
@@ -222,7 +313,7 @@ class _Workspace:
     """The kernel's mutable arrays, kept per thread and reused between searches.
 
     Fresh large arrays cost page faults (with transparent huge pages, zeroing 2 MB at a time),
-    which dominated small searches on large maps, so the per-cell buffers (free mask, heuristic,
+    which dominated small searches on large maps, so the per-cell buffers (free mask, BFS distances,
     BFS queue, cell -> block map), the per-state pool and the heap live here. Invariant between
     searches: ``cell_block`` is all -1 and ``flags`` all 0 (``end`` restores the touched part).
     """
@@ -233,15 +324,15 @@ class _Workspace:
         self.cells_cap = 0
         self.cell_block_all = np.empty(0, dtype=np.int32)
         self.free_all = np.empty(0, dtype=np.bool_)
-        self.h_all = np.empty(0, dtype=np.float64)
+        self.dist_all = np.empty(0, dtype=np.int32)
         self.queue_all = np.empty(0, dtype=np.int64)
-        self.todo_all = np.empty(0, dtype=np.bool_)
         self._new_pool(_INITIAL_BLOCKS * 67)
         self.heap_keys = np.empty((_INITIAL_HEAP, 2), dtype=np.float64)
         self.heap_nodes = np.empty(_INITIAL_HEAP, dtype=np.int64)
+        self.bucket_next = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.stack = np.empty(_INITIAL_HEAP, dtype=np.int64)
         self.f_current = np.zeros(1, dtype=np.float64)
-        self.bfs_state = np.zeros(4, dtype=np.int64)
+        self.bfs_state = np.zeros(2, dtype=np.int64)
         self.counters = np.zeros(N_COUNTERS, dtype=np.int64)
         self.n_states = 1
 
@@ -257,9 +348,8 @@ class _Workspace:
             self.cells_cap = n_cells
             self.cell_block_all = np.full(n_cells, -1, dtype=np.int32)
             self.free_all = np.empty(n_cells, dtype=np.bool_)
-            self.h_all = np.empty(n_cells, dtype=np.float64)
+            self.dist_all = np.empty(n_cells, dtype=np.int32)
             self.queue_all = np.empty(n_cells, dtype=np.int64)
-            self.todo_all = np.empty(n_cells, dtype=np.bool_)
         self.n_cells = n_cells
         self.n_states = n_states
         self.counters[:] = 0
@@ -270,9 +360,8 @@ class _Workspace:
         n = self.n_cells
         self.cell_block = self.cell_block_all[:n]
         self.free = self.free_all[:n]
-        self.h = self.h_all[:n]
+        self.dist = self.dist_all[:n]
         self.queue = self.queue_all[:n]
-        self.todo = self.todo_all[:n]
         blocks = len(self.g_all) // self.n_states
         self.block_cell = self.block_cell_all[:blocks]
         self.g = self.g_all[: blocks * self.n_states]
@@ -286,6 +375,7 @@ class _Workspace:
             self._new_pool(_INITIAL_BLOCKS * 67)
             self.heap_keys = self.heap_keys[:_INITIAL_HEAP].copy()
             self.heap_nodes = self.heap_nodes[:_INITIAL_HEAP].copy()
+            self.bucket_next = self.bucket_next[:_INITIAL_HEAP].copy()
             self.stack = self.stack[:_INITIAL_HEAP].copy()
 
     def state(self, flat: int, a: int) -> int:
@@ -300,17 +390,18 @@ class _Workspace:
         return b * self.n_states + a
 
     def push_start(self, node: int, h: float) -> None:
-        """Seed the empty heap with the start state (g = 0, so f = h)."""
-        self.heap_keys[0] = (h, h)
-        self.heap_nodes[0] = node
-        self.counters[C_HEAP] = 1
-        self.f_current[0] = -np.inf
+        """Seed the kernel's LIFO with the start state (g = 0, so f = h), the open list empty."""
+        self.stack[0] = node
+        self.counters[C_STACK] = 1
+        self.counters[C_FREE] = -1
+        self.f_current[0] = h
 
     def grow(self) -> None:
         """Double the heap and/or the pool when the next expansion might not fit."""
-        if int(self.counters[C_HEAP]) + 6 > len(self.heap_nodes):
+        if max(int(self.counters[C_HEAP]), int(self.counters[C_TOP])) + 6 > len(self.heap_nodes):
             self.heap_keys = np.concatenate([self.heap_keys, np.empty_like(self.heap_keys)])
             self.heap_nodes = np.concatenate([self.heap_nodes, np.empty_like(self.heap_nodes)])
+            self.bucket_next = np.concatenate([self.bucket_next, np.empty_like(self.bucket_next)])
         if int(self.counters[C_STACK]) + 6 > len(self.stack):
             self.stack = np.concatenate([self.stack, np.empty_like(self.stack)])
         if int(self.counters[C_BLOCKS]) + 6 > len(self.block_cell):
@@ -436,12 +527,16 @@ def _run(
 ) -> SearchResult:
     """The search proper on validated inputs, in the sized workspace ``ws``."""
     n_states = mm.n_states
-    free, h = ws.free, ws.h
+    free, dist = ws.free, ws.dist
     fill_free(grid.states, free)
-    fill_heuristic(heuristic, h, ws.queue, ws.todo, free, grid, goal_c, w_n, ws.bfs_state)
+    euclid = begin_heuristic(heuristic, dist, ws.queue, free, grid, goal_c, ws.bfs_state)
     start_flat = _flat(grid, start_c)
     goal_flat = _flat(grid, goal_c)
-    succ_count, succ_direction, succ_state, succ_cost = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
+    tables = _kernel_tables(mm, w_n, w_kappa, heuristic)
+    dom_count = tables.dom_count
+    if forbidden_states:  # a forbidden state can cut a dominator's continuation: no pruning
+        dom_count = np.zeros_like(dom_count)
+    bucket_head = np.full(tables.slots, -1, dtype=np.int64)
     start_node = ws.state(start_flat, start_state)
     for flat, a in forbidden_states:
         ws.flags[ws.state(flat, a)] = FLAG_FORBIDDEN
@@ -453,20 +548,23 @@ def _run(
     if ws.flags[start_node] == FLAG_FORBIDDEN:
         return fail(Status.NO_VALID_PATH, "the start state itself is forbidden")
     offsets = grid.neighbour_offsets()
-    if not np.isfinite(bfs_extend(h, ws.queue, ws.todo, offsets, ws.bfs_state, w_n, start_flat)):
+    start_steps = bfs_extend(dist, ws.queue, offsets, ws.bfs_state, start_flat)
+    if start_steps < 0:
         return fail(Status.NO_VALID_PATH, f"the goal {goal_c} cannot be reached from the start {start_c}")
 
     ws.g[start_node] = 0.0
     ws.parent[start_node] = -1
     ws.flags[start_node] = FLAG_OPEN
-    ws.push_start(start_node, float(h[start_flat]))
+    ws.push_start(start_node, heuristic_value(start_flat, start_steps, w_n, euclid))
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
-            offsets, succ_count, succ_direction, succ_state, succ_cost, mm.last_direction,
-            h, ws.queue, ws.todo, ws.bfs_state, w_n, goal_flat, goal_dir_arg,
-            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes, ws.stack,
+            offsets, tables.succ_count, tables.succ_direction, tables.succ_state, tables.succ_cost,
+            mm.last_direction, dom_count, tables.dom_state, tables.dom_margin,
+            dist, ws.queue, ws.bfs_state, w_n, euclid, goal_flat, goal_dir_arg,
+            ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes,
+            tables.inv_quantum, bucket_head, ws.bucket_next, ws.stack,
             ws.f_current, ws.counters, _CHUNK,
         )  # fmt: skip
         if status == STATUS_GROW:

@@ -9,10 +9,12 @@ to cells x A) and stays dense, which avoids page-fault storms on large maps. Per
 caller allocates ``g`` (float64), ``parent`` (int64 pool index, -1 = none) and ``flags`` (uint8,
 FLAG_* below, zero-initialised).
 
-The open list is an array binary heap keyed by (f, h), so ties in f pop deeper states (smaller
-h) first and everything is deterministic. The kernel is resumable: it returns after
-``budget`` expansions, or when the heap or the pool might overflow, with all its state in the
-caller's arrays, so Python can check the clock and grow arrays between calls.
+The open list is a ring of per-f LIFO buckets when every f is a whole multiple of a power of two
+(the default c3 costs with the obstacle-aware heuristic), else an array binary heap keyed by
+(f, h); both are deterministic (see astar_kernel). Dominated successors are not opened (see
+astar_kernel and motion_model.dominance_margins). The kernel is resumable: it returns after
+``budget`` expansions, or when the open list or the pool might overflow, with all its state in
+the caller's arrays, so Python can check the clock and grow arrays between calls.
 """
 
 from __future__ import annotations
@@ -26,19 +28,26 @@ FLAG_CLOSED = 2
 FLAG_DEAD = 3  # closed, and no admissible step to a free cell from it
 FLAG_FORBIDDEN = 4  # never used (set by the caller before the search)
 
+# dist[] entries that are not BFS distances (see bfs_begin)
+DIST_PENDING = -1  # free, not reached by the lazy BFS yet
+DIST_NONE = -2  # not free, or the goal cannot be reached from it
+
 STATUS_FOUND = 0
 STATUS_EXHAUSTED = 1  # open list empty: no path
 STATUS_BUDGET = 2  # expansion budget of this call used up; call again
 STATUS_GROW = 3  # the heap or the pool needs more room; grow it and call again
 
-# counters[]: heap size, expansions, goal pool index, blocks in use, stack size
-C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK = 0, 1, 2, 3, 4
-N_COUNTERS = 5
+# counters[]: open-list entries (heap size), expansions, goal pool index, blocks in use, stack
+# size, and for the bucket open list its entries' high-water mark and free-list head (-1 = none)
+C_HEAP, C_EXPANSIONS, C_GOAL, C_BLOCKS, C_STACK, C_TOP, C_FREE = 0, 1, 2, 3, 4, 5, 6
+N_COUNTERS = 7
 
 
 @njit(cache=True, inline="always")
 def _before(f1, h1, f2, h2):
-    return f1 < f2 or (f1 == f2 and h1 < h2)
+    # bitwise, not short-circuit: the heap's child choice then compiles without a branch, and
+    # its outcome is unpredictable (~15 % of a pop + push)
+    return (f1 < f2) | ((f1 == f2) & (h1 < h2))
 
 
 @njit(cache=True)
@@ -74,19 +83,32 @@ def heap_pop(hk, hn, size):
             child = 2 * i + 1
             if child >= size:
                 break
-            right = child + 1
-            if right < size and _before(hk[right, 0], hk[right, 1], hk[child, 0], hk[child, 1]):
-                child = right
-            if not _before(hk[child, 0], hk[child, 1], f, h):
+            if child + 1 < size:
+                child += _before(hk[child + 1, 0], hk[child + 1, 1], hk[child, 0], hk[child, 1])
+            cf = hk[child, 0]
+            ch = hk[child, 1]
+            if not _before(cf, ch, f, h):
                 break
-            hk[i, 0] = hk[child, 0]
-            hk[i, 1] = hk[child, 1]
+            hk[i, 0] = cf
+            hk[i, 1] = ch
             hn[i] = hn[child]
             i = child
         hk[i, 0] = f
         hk[i, 1] = h
         hn[i] = n
     return node, size
+
+
+@njit(cache=True, inline="always")
+def _dominated(flags, gs, base, g, count, states, margins):
+    """True when a state of the block at pool index ``base`` that has been reached (open, closed
+    or dead: its g is the cost of a path the search keeps) dominates cost ``g`` (see
+    astar_kernel)."""
+    for k in range(count):
+        i = base + states[k]
+        if flags[i] != FLAG_UNSEEN and flags[i] <= FLAG_DEAD and gs[i] + margins[k] <= g:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -122,11 +144,14 @@ def astar_kernel(
     succ_state,
     succ_cost,
     last_direction,
-    h,
+    dom_count,
+    dom_state,
+    dom_margin,
+    dist,
     bfs_queue,
-    bfs_todo,
     bfs_state,
     w_n,
+    euclid,
     goal_flat,
     goal_direction,
     cell_block,
@@ -136,6 +161,9 @@ def astar_kernel(
     flags,
     hk,
     hn,
+    inv_quantum,
+    bucket_head,
+    bucket_next,
     stack,
     f_current,
     counters,
@@ -145,23 +173,51 @@ def astar_kernel(
 
     offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
     state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
-    int32; h (P,) float64 heuristic per padded cell, inf for cells that are not free or cannot
-    reach the goal (so one array answers both), NaN where the lazy obstacle-aware BFS has not
-    been yet (``bfs_*`` its queue, todo mask and state, ``w_n`` its step; see ``bfs_begin``);
-    goal_direction -1 for any. cell_block (P,) int32; block_cell (B,) int64; g (B * A,) float64,
-    parent (B * A,) int64, flags (B * A,) uint8 the pool; hk (C, 2) float64, hn (C,) int64 the
-    heap, keyed (f, h): ties in f pop the deeper state first, full ties in the heap's own
-    (deterministic) order; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``,
-    the f of the last state taken from the heap; counters (N_COUNTERS,) int64 carried between
-    calls. Returns a STATUS_* code; on FOUND the goal pool index is counters[C_GOAL].
+    int32; dom_count (A,) int32, dom_state (A, K) int32, dom_margin (A, K) float64 the dominators
+    of each automaton state (below; all counts 0 turn pruning off); dist (P,) int32 per padded
+    cell: DIST_* below or >= 0, the unit-step BFS distance to the goal, computed on demand where
+    DIST_PENDING by the lazy obstacle-aware BFS (``bfs_queue``, ``bfs_state``; see ``bfs_begin``);
+    the heuristic of a cell is :func:`heuristic_value` (``w_n``; ``euclid`` (5,) int64 the
+    euclidean heuristic's parameters, empty for obstacle_aware); goal_direction -1 for any. cell_block
+    (P,) int32; block_cell (B,) int64; g (B * A,) float64, parent (B * A,) int64, flags (B * A,)
+    uint8 the pool; stack (S,) int64 the LIFO of states whose f equals ``f_current[0]``, the f of
+    the last state taken from the open list (the caller seeds the start there, with its h);
+    counters (N_COUNTERS,) int64 carried between calls. Returns a STATUS_* code; on FOUND the goal
+    pool index is counters[C_GOAL].
+
+    The open list is one of two, both deterministic:
+
+    * ``inv_quantum`` == 0: the binary heap hk (C, 2) float64 keys, hn (C,) int64 nodes, keyed
+      (f, h): ties in f pop the deeper state first, full ties in the heap's own order;
+    * ``inv_quantum`` = 1 / q > 0, for a power of two q of which every step cost and every h is a
+      whole multiple (so every f is one, exactly): a bucket queue, one LIFO list per f value.
+      With a consistent heuristic whose h changes by at most w_n per step, an open f lies in
+      (f_current, f_current + max step cost + w_n], so W = bucket_head.shape[0] (a power of two
+      > that range / q) ring slots hold every open f apart; bucket_head (W,) int64 (-1 = empty),
+      entry e holds node hn[e] and the next entry bucket_next[e] (C,) int64. Push and pop are
+      O(1) (the heap's sift through ~16 levels was about half of the search's time); ties in f
+      pop the latest state first.
 
     States whose f does not exceed the current minimum f go onto the LIFO instead of the heap and
     are expanded next: with a consistent heuristic their g is already final and no open state has
     a smaller f, so this is still A* (a deterministic tie-break), and it saves most heap traffic
     on straight runs, where f stays constant.
+
+    Dominance pruning: a successor (cell, a) at cost g is not opened when a reached state
+    (cell, b), b = dom_state[a, k], has g_b + dom_margin[a, k] <= g. The caller passes margins
+    w_kappa * motion_model.dominance_margins (every continuation from (cell, a) is one from
+    (cell, b), at most that much dearer, ending with the same last direction), so some optimal
+    path survives and the search stays exact; only which of several equal-cost paths is returned
+    can change. (Testing again when a state is taken from the open list pruned 2 % more states
+    and cost 5 % more time.) Forbidden states break the continuation argument: the caller turns
+    pruning off with them.
     """
     n_states = last_direction.shape[0]
-    heap_cap = hk.shape[0]
+    heap_cap = hn.shape[0]
+    buckets = inv_quantum > 0.0
+    slot_mask = bucket_head.shape[0] - 1
+    top = counters[C_TOP]
+    free = counters[C_FREE]
     stack_cap = stack.shape[0]
     block_cap = block_cell.shape[0]
     n_stack = counters[C_STACK]
@@ -175,12 +231,28 @@ def astar_kernel(
         if expansions >= stop:
             status = STATUS_BUDGET
             break
-        if size + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
+        if max(size, top) + 6 > heap_cap or n_stack + 6 > stack_cap or n_blocks + 6 > block_cap:
             status = STATUS_GROW
             break
         if n_stack > 0:
             n_stack -= 1
             node = stack[n_stack]
+        elif buckets:
+            level = np.int64(f_cur * inv_quantum)  # entries with f = f_cur may be left
+            for _ in range(slot_mask):  # the next open f is fewer than W - 1 levels on (see above)
+                if bucket_head[level & slot_mask] >= 0:
+                    break
+                level += 1
+            if bucket_head[level & slot_mask] < 0:
+                raise RuntimeError("bucket open list: no open f within its ring (inconsistent heuristic)")
+            f_cur = level / inv_quantum
+            slot = level & slot_mask
+            e = bucket_head[slot]
+            node = hn[e]
+            bucket_head[slot] = bucket_next[e]
+            bucket_next[e] = free
+            free = e
+            size -= 1
         else:
             f_cur = hk[0, 0]
             node, size = heap_pop(hk, hn, size)
@@ -199,11 +271,12 @@ def astar_kernel(
         has_successor = False
         for k in range(succ_count[a]):
             c2 = cell + offsets[succ_direction[a, k]]
-            hv = h[c2]
-            if hv != hv:
-                hv = bfs_extend(h, bfs_queue, bfs_todo, offsets, bfs_state, w_n, c2)
-            if hv == np.inf:
+            steps = dist[c2]
+            if steps == DIST_PENDING:
+                steps = bfs_extend(dist, bfs_queue, offsets, bfs_state, c2)
+            if steps < 0:
                 continue  # blocked, or no way on to the goal from there
+            hv = heuristic_value(c2, steps, w_n, euclid)
             a2 = succ_state[a, k]
             b2 = cell_block[c2]
             n2 = b2 * n_states + a2
@@ -218,6 +291,8 @@ def astar_kernel(
             g2 = g_node + succ_cost[a, k]
             if fl == FLAG_OPEN and g2 >= g[n2]:
                 continue
+            if b2 >= 0 and _dominated(flags, g, b2 * n_states, g2, dom_count[a2], dom_state[a2], dom_margin[a2]):
+                continue
             if b2 < 0:  # first visit of this cell: hand out the next block
                 b2 = n_blocks
                 cell_block[c2] = b2
@@ -231,6 +306,18 @@ def astar_kernel(
             if f2 <= f_cur:
                 stack[n_stack] = n2
                 n_stack += 1
+            elif buckets:
+                e = free
+                if e >= 0:
+                    free = bucket_next[e]
+                else:
+                    e = top
+                    top += 1
+                slot = np.int64(f2 * inv_quantum) & slot_mask
+                hn[e] = n2
+                bucket_next[e] = bucket_head[slot]
+                bucket_head[slot] = e
+                size += 1
             else:
                 size = heap_push(hk, hn, size, f2, hv, n2)
         if not has_successor:
@@ -239,80 +326,83 @@ def astar_kernel(
     counters[C_EXPANSIONS] = expansions
     counters[C_BLOCKS] = n_blocks
     counters[C_STACK] = n_stack
+    counters[C_TOP] = top
+    counters[C_FREE] = free
     f_current[0] = f_cur
     return status
 
 
-# The obstacle-aware heuristic is a unit-step hex BFS from the goal, run lazily: ``bfs_begin`` sets
-# h = NaN (not reached yet) on free cells and inf on the others, and ``bfs_extend`` continues the
-# BFS until the cell asked for is reached. The search only asks for the cells it touches, so on a
-# short query most of a large map is never visited; every value it reads is the full BFS value,
-# so the search is the same as with the whole array filled first. BFS state between calls:
-# ``state`` (4,) int64 = queue head, queue tail, end of the current layer, steps of the next layer.
+# The obstacle-aware heuristic is w_n x a unit-step hex BFS distance from the goal, run lazily:
+# ``bfs_begin`` marks free cells DIST_PENDING and the others DIST_NONE in one int32 array, and
+# ``bfs_extend`` continues the BFS until the cell asked for has its distance. The search only asks
+# for the cells it touches, so on a short query most of a large map is never visited; every value
+# it reads is the full BFS value, so the search is the same as with the whole array filled first.
+# (Distances in one int32 array, rather than h in float64 plus a byte mask, made the BFS 1.2-1.7x
+# faster.) BFS state between calls: ``state`` (2,) int64 = queue head, queue tail.
 
 
 @njit(cache=True)
-def bfs_begin(h, queue, todo, free, source, state):
-    """Start the BFS from ``source`` (reached even when not free): h (P,) float64 as above, todo
-    (P,) bool = free and not reached yet (one byte per neighbour test), queue (P,) int64."""
-    for c in range(h.shape[0]):
-        h[c] = np.nan if free[c] else np.inf
-    todo[:] = free
-    h[source] = 0.0
-    todo[source] = False
+def bfs_begin(dist, queue, free, source, state):
+    """Start the BFS from ``source`` (reached even when not free): dist (P,) int32 as above, free
+    (P,) bool, queue (P,) int64."""
+    for c in range(dist.shape[0]):
+        dist[c] = DIST_PENDING if free[c] else DIST_NONE
+    dist[source] = 0
     queue[0] = source
     state[0] = 0
     state[1] = 1
-    state[2] = 1
-    state[3] = 1
 
 
 @njit(cache=True)
-def bfs_extend(h, queue, todo, offsets, state, step, target):
-    """Continue the BFS until ``h[target]`` is known (``target`` < 0: to the end); a cell reached
-    after k steps gets ``step * k``. Returns h[target], which is set to inf when the BFS ends
-    without reaching it (0.0 for target < 0)."""
-    head, tail, layer_end, steps = state[0], state[1], state[2], state[3]
-    value = step * float(steps)
+def bfs_extend(dist, queue, offsets, state, target):
+    """Continue the BFS until ``dist[target]`` is known (``target`` < 0: to the end). Returns
+    dist[target], which is set to DIST_NONE when the BFS ends without reaching it (0 for
+    target < 0)."""
+    head, tail = state[0], state[1]
     o0, o1, o2, o3, o4, o5 = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5]
-    while head < tail and (target < 0 or h[target] != h[target]):
-        if head == layer_end:  # the next BFS layer starts: its neighbours are one step further
-            layer_end = tail
-            steps += 1
-            value = step * float(steps)
+    while head < tail and (target < 0 or dist[target] == DIST_PENDING):
         c = queue[head]
         head += 1
+        d = dist[c] + 1
         for o in (o0, o1, o2, o3, o4, o5):
             c2 = c + o
-            if todo[c2]:
-                todo[c2] = False
-                h[c2] = value
+            if dist[c2] == DIST_PENDING:
+                dist[c2] = d
                 queue[tail] = c2
                 tail += 1
-    state[0], state[1], state[2], state[3] = head, tail, layer_end, steps
+    state[0], state[1] = head, tail
     if target < 0:
-        return 0.0
-    if h[target] != h[target]:  # the BFS is over: the goal cannot be reached from there
-        h[target] = np.inf
-    return h[target]
+        return 0
+    if dist[target] == DIST_PENDING:  # the BFS is over: the goal cannot be reached from there
+        dist[target] = DIST_NONE
+    return dist[target]
+
+
+@njit(cache=True, inline="always")
+def heuristic_value(flat, steps, w_n, euclid):
+    """h of padded cell ``flat`` (free, ``steps`` >= 0 its dist entry): ``w_n * steps``
+    (obstacle_aware; ``euclid`` empty), or with ``euclid`` = (padded width, q0, r0, goal q,
+    goal r) int64 the euclidean value, the same expression as :func:`fill_euclidean`."""
+    if euclid.shape[0] == 0:
+        return w_n * float(steps)
+    return w_n * _euclid(flat, euclid[0], euclid[1], euclid[2], euclid[3], euclid[4])
 
 
 @njit(cache=True)
-def fill_obstacle_aware(out, queue, todo, free, offsets, goal_flat, w_n):
+def fill_obstacle_aware(out, dist, queue, free, offsets, goal_flat, w_n):
     """``w_n`` x unit-step hex BFS distance from the goal through free cells into out (P,); inf
-    where the goal is unreachable. ``queue`` (P,) int64 and ``todo`` (P,) bool are scratch.
+    where the goal is unreachable. ``dist`` (P,) int32 and ``queue`` (P,) int64 are scratch.
 
     This equals ``w_n`` x max(BFS distance, euclidean distance) (design.md section 4) value for
     value: a path of k unit steps spans at most k, and the float euclidean distance of an offset
     k steps along an axis rounds to exactly k (tests/planner/test_search_heuristics.py checks
     both), so the maximum is always the BFS term.
     """
-    state = np.empty(4, dtype=np.int64)
-    bfs_begin(out, queue, todo, free, goal_flat, state)
-    bfs_extend(out, queue, todo, offsets, state, w_n, -1)
+    state = np.empty(2, dtype=np.int64)
+    bfs_begin(dist, queue, free, goal_flat, state)
+    bfs_extend(dist, queue, offsets, state, -1)
     for c in range(out.shape[0]):
-        if out[c] != out[c]:
-            out[c] = np.inf
+        out[c] = w_n * float(dist[c]) if dist[c] >= 0 else np.inf
 
 
 @njit(cache=True)
@@ -320,12 +410,14 @@ def bfs_steps(free, offsets, source):
     """Unit-step hex distance from ``source`` to every padded cell through free cells (int32,
     -1 where unreachable). The source itself counts as reachable even when not free."""
     n = free.shape[0]
-    out = np.empty(n, dtype=np.float64)
-    fill_obstacle_aware(out, np.empty(n, dtype=np.int64), np.empty(n, dtype=np.bool_), free, offsets, source, 1.0)
-    dist = np.full(n, -1, dtype=np.int32)
+    dist = np.empty(n, dtype=np.int32)
+    state = np.empty(2, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    bfs_begin(dist, queue, free, source, state)
+    bfs_extend(dist, queue, offsets, state, -1)
     for c in range(n):
-        if out[c] != np.inf:
-            dist[c] = np.int32(out[c])
+        if dist[c] < 0:
+            dist[c] = -1
     return dist
 
 

@@ -3,12 +3,15 @@
 The obstacle-aware heuristic is checked against a plain-Python BFS written here, value for value
 (the kernel no longer takes the maximum with the euclidean distance, so that maximum must never
 bind); consistency is checked on every edge of random maps; the compacted successor tables and
-the path's curvature sum are checked against the MotionModel they come from.
+the path's curvature sum are checked against the MotionModel they come from; the bucket open
+list's quantum is hand-checked and its search cost compared with the heap's.
 """
 
 from __future__ import annotations
 
 import collections
+import math
+import importlib
 import random
 
 import numpy as np
@@ -141,8 +144,8 @@ def test_reported_curvature_is_the_model_sum_along_the_path(seed):
 
 @pytest.mark.parametrize("seed", range(20))
 def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
-    from planner.heuristics import fill_heuristic
-    from planner.search_kernel import bfs_extend
+    from planner.heuristics import begin_heuristic
+    from planner.search_kernel import DIST_NONE, DIST_PENDING, bfs_extend, heuristic_value
 
     rng = random.Random(300 + seed)
     grid, goal = grid_and_goal(rng, 30, 0.4)
@@ -151,12 +154,101 @@ def test_lazy_bfs_gives_the_full_bfs_value_of_every_cell_asked_for(seed):
     w_n = rng.choice([1.0, 0.45])
     full = obstacle_aware(grid, goal, w_n)
     n = len(full)
-    h, queue, todo, state = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_), np.empty(4, np.int64)
-    fill_heuristic("obstacle_aware", h, queue, todo, None, grid, goal, w_n, state)
-    assert np.all(np.isnan(h[np.isfinite(full)]) | (h[np.isfinite(full)] == full[np.isfinite(full)]))
+    free = grid.padded_states() == CellState.FREE
+    dist, queue, state = np.empty(n, np.int32), np.empty(n, np.int64), np.empty(2, np.int64)
+    euclid = begin_heuristic("obstacle_aware", dist, queue, free, grid, goal, state)
+    goal_flat = grid.flat_index(np.array([goal]))[0]
+    assert dist[goal_flat] == 0 and np.all(dist[free & (np.arange(n) != goal_flat)] == DIST_PENDING)
+    assert np.all(dist[~free] == DIST_NONE)
     offsets = grid.neighbour_offsets()
     for flat in rng.sample(range(n), min(n, 60)):
-        value = h[flat] if not np.isnan(h[flat]) else bfs_extend(h, queue, todo, offsets, state, w_n, flat)
+        steps = dist[flat] if dist[flat] != DIST_PENDING else bfs_extend(dist, queue, offsets, state, flat)
+        value = heuristic_value(flat, steps, w_n, euclid) if steps >= 0 else math.inf
         assert value == full[flat]
-        known = ~np.isnan(h)
-        assert np.array_equal(h[known], full[known])  # nothing read so far differs from the full array
+        done = dist >= 0
+        # nothing known so far differs from the full array
+        assert np.array_equal(w_n * dist[done].astype(np.float64), full[done])
+
+
+def test_euclidean_heuristic_value_is_the_filled_one():
+    from planner.heuristics import begin_heuristic
+    from planner.search_kernel import DIST_NONE, heuristic_value
+
+    rng = random.Random(5)
+    grid, goal = grid_and_goal(rng, 20, 0.3)
+    full = euclidean(grid, goal, 0.7)
+    n = len(full)
+    free = grid.padded_states() == CellState.FREE
+    dist, state = np.empty(n, np.int32), np.empty(2, np.int64)
+    euclid = begin_heuristic("euclidean", dist, np.empty(n, np.int64), free, grid, goal, state)
+    assert np.all(dist[~free] == DIST_NONE) and np.all(dist[free] == 0)
+    for flat in np.flatnonzero(free):
+        assert heuristic_value(flat, 0, 0.7, euclid) == full[flat]
+
+
+def test_open_list_quantum_hand_checked():
+    from planner.search import open_list_quantum
+
+    # c3 curvature_penalty, w_kappa 5: steps cost 1, 1.5, 2, 6; open f span (6 + 1) / 0.5 = 14 levels
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0, 1.5, 2.0, 6.0])) == (2.0, 16)
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0])) == (1.0, 4)  # unconstrained
+    assert open_list_quantum("obstacle_aware", 0.5, np.array([0.5, 0.75])) == (4.0, 8)
+    # no power-of-two quantum: 1 + 5 * 0.087, and 0.5 + 12 * 0.1 = 1.7000000000000002
+    assert open_list_quantum("obstacle_aware", 1.0, 1.0 + 5.0 * np.array([0.0, 0.087])) == (0.0, 1)
+    assert open_list_quantum("obstacle_aware", 0.5, 0.5 + 12.0 * np.array([0.0, 0.1])) == (0.0, 1)
+    # euclidean h is no multiple of anything; a ring wider than 4096 slots is not used
+    assert open_list_quantum("euclidean", 1.0, np.array([1.0, 2.0])) == (0.0, 1)
+    assert open_list_quantum("obstacle_aware", 1.0, np.array([1.0, 1.0 + 2.0**-12])) == (0.0, 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bucket_and_heap_open_lists_find_the_same_cost(seed, monkeypatch):
+    search_module = importlib.import_module("planner.search")
+
+    rng = random.Random(400 + seed)
+    cases = []
+    for _ in range(25):
+        grid, goal = grid_and_goal(rng, 24, 0.35)
+        if goal is None:
+            continue
+        free = grid.cells(CellState.FREE)
+        start = tuple(int(v) for v in free[rng.randrange(len(free))])
+        model = rng.choice([c3_model(), unconstrained_model(), auto_model(10.0)])
+        sd = rng.choice([None, 2]) if model.tracks_direction else None
+        cases.append((grid, start, goal, dict(model=model, start_direction=sd, w_n=rng.choice([1.0, 0.5]),
+                                              w_kappa=rng.choice([5.0, 0.0, 2.0]))))  # fmt: skip
+    bucket = [search(grid, s, g, **kw) for grid, s, g, kw in cases]
+    assert any(search_module.open_list_quantum("obstacle_aware", kw["w_n"], np.array([1.0]))[0] > 0
+               for *_, kw in cases)  # fmt: skip
+    monkeypatch.setattr(search_module, "open_list_quantum", lambda *args: (0.0, 1))
+    heap = [search(grid, s, g, **kw) for grid, s, g, kw in cases]
+    for a, b in zip(bucket, heap):
+        assert a.status is b.status
+        if a.status.value == "ok":
+            assert a.cost_total == pytest.approx(b.cost_total, abs=1e-9)
+
+
+@pytest.mark.parametrize("heuristic", ["obstacle_aware", "euclidean"])  # bucket list, heap
+def test_chunked_calls_and_growing_arrays_change_nothing(heuristic, monkeypatch):
+    import threading
+
+    search_module = importlib.import_module("planner.search")
+    rng = random.Random(77)
+    cases = []
+    while len(cases) < 6:
+        grid = random_grid(rng, 40, 60, 0.2)
+        free = grid.cells(CellState.FREE)
+        s, g = (tuple(int(v) for v in free[rng.randrange(len(free))]) for _ in range(2))
+        cases.append((grid, s, g))
+    plain = [search(grid, s, g, heuristic=heuristic) for grid, s, g in cases]
+    # a fresh workspace with tiny arrays (grown many times) and a few expansions per kernel call
+    monkeypatch.setattr(search_module, "_LOCAL", threading.local())
+    monkeypatch.setattr(search_module, "_INITIAL_HEAP", 4)
+    monkeypatch.setattr(search_module, "_INITIAL_BLOCKS", 2)
+    monkeypatch.setattr(search_module, "_CHUNK", 7)
+    small = [search(grid, s, g, heuristic=heuristic) for grid, s, g in cases]
+    assert sum(r.expansions for r in plain) > 2000
+    for a, b in zip(plain, small):
+        assert a.status is b.status and a.expansions == b.expansions
+        if a.path is not None:
+            assert np.array_equal(a.path.cells, b.path.cells) and a.cost_total == b.cost_total
