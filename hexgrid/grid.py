@@ -127,5 +127,8 @@ class HexGrid:
     def cell_of_flat(self, flat: np.ndarray | int) -> np.ndarray:
         """Inverse of :meth:`flat_index`, shape (N, 2)."""
         f = np.atleast_1d(np.asarray(flat, dtype=np.int64))
+        out = np.empty((len(f), 2), dtype=np.int64)
         row, col = np.divmod(f, self.padded_width)
-        return np.stack([col - 1 + self.q0, row - 1 + self.r0], axis=1)
+        out[:, 0] = col + (self.q0 - 1)
+        out[:, 1] = row + (self.r0 - 1)
+        return out

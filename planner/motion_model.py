@@ -286,3 +286,28 @@ def dominance_margins(model: MotionModel, max_rounds: int | None = None) -> np.n
     out = np.full((n, n), np.inf)
     np.fill_diagonal(out, 0.0)
     return out
+
+
+def pending_curvature(model: MotionModel, max_steps: int = 64) -> np.ndarray:
+    """T (K, A) float64, in step_kappa units: ``T[k, a]`` is the least summed step_kappa of any k
+    admissible steps from state a (inf when there are none), for k = 0 .. K - 1; T[0] = 0.
+
+    The search adds ``w_kappa * T[min(k, K - 1), a]`` to the obstacle-aware heuristic of a state
+    whose cell is k BFS steps from the goal: a path on from there takes at least k steps, and its
+    first k cost at least that much curvature (obstacles only remove continuations). T is
+    non-decreasing in k (a longer continuation starts with a shorter one), so the heuristic stays
+    admissible beyond K - 1, and consistent: T[k, a] <= kappa(a -> a') + T[k - 1, a'] for every
+    step, while the next cell is at least k - 1 steps from the goal. K is where the rows stop
+    changing (after a turn the cheapest continuation settles within a window), at most
+    ``max_steps``.
+    """
+    ns, sk = model.next_state, model.step_kappa
+    admissible = ns >= 0
+    target = np.where(admissible, ns, 0)
+    rows = [np.zeros(model.n_states)]
+    while len(rows) < max_steps:
+        row = np.min(np.where(admissible, sk + rows[-1][target], np.inf), axis=1)
+        if np.array_equal(row, rows[-1]):
+            break
+        rows.append(row)
+    return np.array(rows)

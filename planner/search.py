@@ -20,7 +20,7 @@ from hexgrid import CellState, Hex, HexGrid, direction_between
 
 from .errors import PlannerError
 from .heuristics import HEURISTICS, begin_heuristic
-from .motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
+from .motion_model import MotionModel, c3_model, dominance_margins, pending_curvature, unconstrained_model
 from .primitives import COST_TABLE_NAMES, PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
@@ -65,6 +65,7 @@ _MAX_DOMINATORS = 8
 _DOMINATORS: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 _TABLES: dict[tuple, "_KernelTables"] = {}
 _C3_BY_NAME: dict[str, MotionModel] = {name: c3_model(name) for name in COST_TABLE_NAMES}
+_PRIMITIVE_ID_FLAT = np.asarray(PRIMITIVE_ID_OF_TRIPLE, dtype=np.int64).reshape(27)
 
 
 def _workspace() -> "_Workspace":
@@ -166,6 +167,7 @@ class _KernelTables(NamedTuple):
     dom_count: np.ndarray
     dom_state: np.ndarray
     dom_margin: np.ndarray  # in cost units: w_kappa x dominance margin
+    pending: np.ndarray  # (K, A) in cost units: w_kappa x pending_curvature (obstacle_aware)
     inv_quantum: float
     slots: int
 
@@ -180,28 +182,39 @@ def _kernel_tables(mm: MotionModel, w_n: float, w_kappa: float, heuristic: str) 
     succ = successor_tables(mm.next_state, w_n + w_kappa * mm.step_kappa)
     dom_count, dom_state, dom_margin = _dominators(key, mm)
     admissible = np.arange(6)[None, :] < succ[0][:, None]
-    tables = _KernelTables(*succ, dom_count, dom_state, w_kappa * dom_margin,
-                           *open_list_quantum(heuristic, w_n, succ[3][admissible]))  # fmt: skip
+    # the pending curvature sharpens only the BFS heuristic (it needs the step count to the goal)
+    pending = np.zeros((1, mm.n_states))
+    if heuristic == "obstacle_aware":
+        least = pending_curvature(mm)
+        finite = np.isfinite(least)
+        pending = np.where(finite, w_kappa * np.where(finite, least, 0.0), np.inf)  # inf stays inf at w_kappa 0
+    tables = _KernelTables(*succ, dom_count, dom_state, w_kappa * dom_margin, pending,
+                           *open_list_quantum(heuristic, w_n, succ[3][admissible], pending))  # fmt: skip
     if len(_TABLES) >= 64:
         _TABLES.clear()
     _TABLES[full] = tables
     return tables
 
 
-def open_list_quantum(heuristic: str, w_n: float, step_costs: np.ndarray) -> tuple[float, int]:
+def open_list_quantum(
+    heuristic: str, w_n: float, step_costs: np.ndarray, pending: np.ndarray | None = None
+) -> tuple[float, int]:
     """(1 / q, ring slots W) for the kernel's bucket open list, or (0.0, 1) for its heap.
 
     Buckets need every f to be an exact multiple of q: q the largest power of two of which w_n
-    (so every obstacle_aware h, w_n x steps) and every admissible step cost ``step_costs`` (1-D
-    float64, > 0) are whole multiples; euclidean h are not multiples of anything. W must exceed
-    (max step cost + w_n) / q (the open f range) and stay <= _MAX_BUCKETS.
+    (so every obstacle_aware h, w_n x steps), every admissible step cost ``step_costs`` (1-D
+    float64, > 0) and every finite term of ``pending`` (the kernel's pending-curvature table,
+    added to h) are whole multiples; euclidean h are not multiples of anything. W must exceed
+    (max step cost + w_n + max pending) / q (the open f range) and stay <= _MAX_BUCKETS.
     """
     if heuristic != "obstacle_aware":
         return 0.0, 1
-    values = [float(v) for v in np.unique(np.append(step_costs, w_n))]
+    extra = np.zeros(0) if pending is None else pending[np.isfinite(pending) & (pending > 0)]
+    values = [float(v) for v in np.unique(np.concatenate([step_costs, [w_n], extra]))]
     # a float is p / 2**k exactly; its power-of-two part is 2**(trailing zeros of p - k)
     exponent = min((p & -p).bit_length() - d.bit_length() for p, d in map(float.as_integer_ratio, values))
-    span = math.ldexp(values[-1] + w_n, -exponent)
+    most_pending = float(extra.max()) if extra.size else 0.0
+    span = math.ldexp(max(float(step_costs.max()), w_n) + w_n + most_pending, -exponent)
     slots = 1 << math.ceil(math.log2(span + 2.0))
     return (math.ldexp(1.0, -exponent), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
 
@@ -298,14 +311,13 @@ def grid_path_of(cells: np.ndarray, directions: np.ndarray | None = None) -> Gri
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     if directions is None:
         directions = direction_between(cells[:-1], cells[1:]).astype(np.int64)
-    turns = (np.diff(directions) % 6).astype(np.int64)
+    turns = np.diff(directions).astype(np.int64) % 6
     turns[turns > 3] -= 6
-    n_windows = max(len(turns) - 2, 0)
-    windows = np.stack([turns[k : k + n_windows] for k in range(3)], axis=1)
-    ok = np.all(np.abs(windows) <= 1, axis=1)
-    ids = np.zeros(n_windows, dtype=np.int64)
-    w = windows[ok] + 1
-    ids[ok] = PRIMITIVE_ID_OF_TRIPLE[w[:, 0], w[:, 1], w[:, 2]]
+    # window i = turns i, i+1, i+2; one flat lookup (this runs once per search: keep it cheap)
+    first, mid, last = turns[:-2], turns[1:-1], turns[2:]
+    ok = (np.abs(first) <= 1) & (np.abs(mid) <= 1) & (np.abs(last) <= 1)
+    code = np.where(ok, 9 * first + 3 * mid + last + 13, 0)  # (t + 1) in base 3
+    ids = np.where(ok, _PRIMITIVE_ID_FLAT[code], 0)
     return GridPath(cells=cells, directions=directions, turns=turns, primitive_ids=ids)
 
 
@@ -555,13 +567,14 @@ def _run(
     ws.g[start_node] = 0.0
     ws.parent[start_node] = -1
     ws.flags[start_node] = FLAG_OPEN
-    ws.push_start(start_node, heuristic_value(start_flat, start_steps, w_n, euclid))
+    pending = tables.pending[min(start_steps, len(tables.pending) - 1), start_state]
+    ws.push_start(start_node, heuristic_value(start_flat, start_steps, w_n, euclid) + pending)
     deadline = t0 + timeout_s
     goal_dir_arg = -1 if goal_d is None else goal_d
     while True:
         status = astar_kernel(
             offsets, tables.succ_count, tables.succ_direction, tables.succ_state, tables.succ_cost,
-            mm.last_direction, dom_count, tables.dom_state, tables.dom_margin,
+            mm.last_direction, dom_count, tables.dom_state, tables.dom_margin, tables.pending,
             dist, ws.queue, ws.bfs_state, w_n, euclid, goal_flat, goal_dir_arg,
             ws.cell_block, ws.block_cell, ws.g, ws.parent, ws.flags, ws.heap_keys, ws.heap_nodes,
             tables.inv_quantum, bucket_head, ws.bucket_next, ws.stack,

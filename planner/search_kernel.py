@@ -147,6 +147,7 @@ def astar_kernel(
     dom_count,
     dom_state,
     dom_margin,
+    pending,
     dist,
     bfs_queue,
     bfs_state,
@@ -174,7 +175,9 @@ def astar_kernel(
     offsets (6,) int64 flat neighbour offsets; succ_* the model's admissible steps per automaton
     state (:func:`successor_tables`; cost = w_n + w_kappa * step_kappa); last_direction (A,)
     int32; dom_count (A,) int32, dom_state (A, K) int32, dom_margin (A, K) float64 the dominators
-    of each automaton state (below; all counts 0 turn pruning off); dist (P,) int32 per padded
+    of each automaton state (below; all counts 0 turn pruning off); pending (K, A) float64 the
+    curvature every path on from a state must still pay, w_kappa * motion_model.pending_curvature
+    by BFS steps to the goal (obstacle_aware; one row of zeros otherwise), added to h; dist (P,) int32 per padded
     cell: DIST_* below or >= 0, the unit-step BFS distance to the goal, computed on demand where
     DIST_PENDING by the lazy obstacle-aware BFS (``bfs_queue``, ``bfs_state``; see ``bfs_begin``);
     the heuristic of a cell is :func:`heuristic_value` (``w_n``; ``euclid`` (5,) int64 the
@@ -191,9 +194,9 @@ def astar_kernel(
       (f, h): ties in f pop the deeper state first, full ties in the heap's own order;
     * ``inv_quantum`` = 1 / q > 0, for a power of two q of which every step cost and every h is a
       whole multiple (so every f is one, exactly): a bucket queue, one LIFO list per f value.
-      With a consistent heuristic whose h changes by at most w_n per step, an open f lies in
-      (f_current, f_current + max step cost + w_n], so W = bucket_head.shape[0] (a power of two
-      > that range / q) ring slots hold every open f apart; bucket_head (W,) int64 (-1 = empty),
+      With a consistent heuristic whose h grows by at most w_n + max pending per step, an open f
+      lies in (f_current, f_current + max step cost + w_n + max pending], so W =
+      bucket_head.shape[0] (a power of two > that range / q) ring slots hold every open f apart; bucket_head (W,) int64 (-1 = empty),
       entry e holds node hn[e] and the next entry bucket_next[e] (C,) int64. Push and pop are
       O(1) (the heap's sift through ~16 levels was about half of the search's time); ties in f
       pop the latest state first.
@@ -213,6 +216,7 @@ def astar_kernel(
     pruning off with them.
     """
     n_states = last_direction.shape[0]
+    last_row = pending.shape[0] - 1
     heap_cap = hn.shape[0]
     buckets = inv_quantum > 0.0
     slot_mask = bucket_head.shape[0] - 1
@@ -276,8 +280,8 @@ def astar_kernel(
                 steps = bfs_extend(dist, bfs_queue, offsets, bfs_state, c2)
             if steps < 0:
                 continue  # blocked, or no way on to the goal from there
-            hv = heuristic_value(c2, steps, w_n, euclid)
             a2 = succ_state[a, k]
+            hv = heuristic_value(c2, steps, w_n, euclid) + pending[min(steps, last_row), a2]
             b2 = cell_block[c2]
             n2 = b2 * n_states + a2
             fl = FLAG_UNSEEN
@@ -286,7 +290,7 @@ def astar_kernel(
                 if fl == FLAG_FORBIDDEN:
                     continue
             has_successor = True
-            if fl >= FLAG_CLOSED:
+            if fl >= FLAG_CLOSED or hv == np.inf:  # inf: the model allows no way on that long
                 continue
             g2 = g_node + succ_cost[a, k]
             if fl == FLAG_OPEN and g2 >= g[n2]:

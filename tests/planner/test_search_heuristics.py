@@ -21,7 +21,7 @@ from hexgrid import DIRECTIONS, CellState, HexGrid, Layout
 from planner import search
 from planner.derived_model import auto_model
 from planner.heuristics import euclidean, obstacle_aware
-from planner.motion_model import c3_model, unconstrained_model
+from planner.motion_model import c3_model, pending_curvature, unconstrained_model
 from planner.search_kernel import successor_tables
 
 
@@ -252,3 +252,83 @@ def test_chunked_calls_and_growing_arrays_change_nothing(heuristic, monkeypatch)
         assert a.status is b.status and a.expansions == b.expansions
         if a.path is not None:
             assert np.array_equal(a.path.cells, b.path.cells) and a.cost_total == b.cost_total
+
+
+PENDING_MODELS = {
+    "c3": c3_model(),
+    "c3 ribbon": c3_model("ribbon"),
+    "unconstrained": unconstrained_model(),
+    "derived rho 10": auto_model(10.0),
+}
+
+
+def _least_curvature(model, a: int, k: int) -> float:
+    """Least summed step_kappa of any k admissible steps from state a, by enumeration (inf: none)."""
+    if k == 0:
+        return 0.0
+    best = math.inf
+    for d in range(6):
+        b = int(model.next_state[a, d])
+        if b >= 0:
+            best = min(best, float(model.step_kappa[a, d]) + _least_curvature(model, b, k - 1))
+    return best
+
+
+@pytest.mark.parametrize("name", PENDING_MODELS)
+def test_pending_curvature_is_the_least_curvature_of_k_steps(name):
+    model = PENDING_MODELS[name]
+    table = pending_curvature(model)
+    assert np.all(table[0] == 0.0)
+    assert np.all(table[1:] >= table[:-1])  # non-decreasing in k: the heuristic's premise
+    states = range(model.n_states) if model.n_states <= 80 else random.Random(0).sample(range(model.n_states), 60)
+    for a in states:
+        for k in range(5):
+            want = _least_curvature(model, a, k)
+            got = table[min(k, len(table) - 1), a]
+            assert got == pytest.approx(want, abs=1e-12) or (math.isinf(want) and math.isinf(got)), (a, k)
+
+
+def test_pending_curvature_by_hand():
+    """c3 with curvature_penalty: straight on costs nothing; from the state after one turn the
+    cheapest step is the zig-zag's second window (0, +1, -1), 0.2, or a second turn the same way
+    (primitive 8 then 5, 0.1), so one step on costs 0.1 there."""
+    model = c3_model()
+    table = pending_curvature(model)
+    straight = model.start_state_with_heading(0)
+    assert table[:, straight].max() == 0.0
+    turned, _ = model.run([0, 0, 0, 0, 1], straight)
+    assert table[1, turned] == pytest.approx(min(float(k) for k in model.step_kappa[turned][model.next_state[turned] >= 0]))
+    assert table[1, turned] > 0
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_heuristic_with_pending_curvature_is_consistent_on_lifted_states(seed):
+    """h(cell, a) = w_n * BFS steps + w_kappa * T[min(steps, K - 1), a] never drops by more than a
+    step's cost, and is 0 at the goal: on every admissible step between free cells of random
+    maps, for each model."""
+    rng = random.Random(seed)
+    grid, goal = grid_and_goal(rng, 12, 0.35)
+    if goal is None:
+        return
+    model = list(PENDING_MODELS.values())[seed % len(PENDING_MODELS)]
+    w_n, w_kappa = 1.0, rng.choice([0.0, 1.0, 5.0])
+    table = pending_curvature(model)
+    steps = python_bfs(grid, goal)
+
+    def h(cell, a):
+        k = steps[cell]
+        t = table[min(k, len(table) - 1), a]
+        return w_n * k + (w_kappa * t if math.isfinite(t) else math.inf)
+
+    for a in range(model.n_states):
+        assert h(goal, a) == 0.0
+    for cell in steps:
+        for a in range(model.n_states):
+            ha = h(cell, a)
+            for d in range(6):
+                b = int(model.next_state[a, d])
+                nxt = (cell[0] + int(DIRECTIONS[d, 0]), cell[1] + int(DIRECTIONS[d, 1]))
+                if b < 0 or nxt not in steps:
+                    continue
+                cost = w_n + w_kappa * float(model.step_kappa[a, d])
+                assert ha <= cost + h(nxt, b) + 1e-12, (cell, a, d)
