@@ -44,6 +44,7 @@ from .search_kernel import (
     bfs_extend,
     heuristic_value,
     fill_free,
+    path_windows,
     release,
     successor_tables,
     trace_path,
@@ -87,6 +88,8 @@ class _Invalid(Exception):
 def _as_cell(value: object, what: str) -> tuple[int, int]:
     if isinstance(value, Hex):
         return int(value.q), int(value.r)
+    if type(value) is tuple and len(value) == 2 and type(value[0]) is int and type(value[1]) is int:
+        return value  # the common case, without an array round trip (~10 us a call)
     try:
         arr = np.asarray(value)
     except Exception:  # noqa: BLE001 - anything unconvertible is bad input
@@ -310,14 +313,9 @@ def grid_path_of(cells: np.ndarray, directions: np.ndarray | None = None) -> Gri
     admissible c3 primitive). Raises ValueError for cells that are not consecutive neighbours."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     if directions is None:
-        directions = direction_between(cells[:-1], cells[1:]).astype(np.int64)
-    turns = np.diff(directions).astype(np.int64) % 6
-    turns[turns > 3] -= 6
-    # window i = turns i, i+1, i+2; one flat lookup (this runs once per search: keep it cheap)
-    first, mid, last = turns[:-2], turns[1:-1], turns[2:]
-    ok = (np.abs(first) <= 1) & (np.abs(mid) <= 1) & (np.abs(last) <= 1)
-    code = np.where(ok, 9 * first + 3 * mid + last + 13, 0)  # (t + 1) in base 3
-    ids = np.where(ok, _PRIMITIVE_ID_FLAT[code], 0)
+        directions = direction_between(cells[:-1], cells[1:])
+    directions = np.ascontiguousarray(directions, dtype=np.int64)
+    turns, ids = path_windows(directions, _PRIMITIVE_ID_FLAT)  # numba: this runs once per search
     return GridPath(cells=cells, directions=directions, turns=turns, primitive_ids=ids)
 
 

@@ -492,3 +492,21 @@ def trace_path(parent, goal_node, block_cell, n_states, offsets, step_kappa):
         directions[i] = d
         kappa += step_kappa[nodes[i] % n_states, d]
     return flat, directions, kappa
+
+
+@njit(cache=True)
+def path_windows(directions, id_of_code):
+    """Turns (N-1,) int64 in -2..3 of a path's step directions (N,) and per 5-cell window the
+    primitive ID from ``id_of_code`` (27,) indexed by 9 (t0 + 1) + 3 (t1 + 1) + (t2 + 1), 0 for a
+    window with a turn of more than 60 deg."""
+    n = directions.shape[0]
+    turns = np.empty(max(n - 1, 0), dtype=np.int64)
+    for i in range(n - 1):
+        t = (directions[i + 1] - directions[i]) % 6
+        turns[i] = t - 6 if t > 3 else t
+    ids = np.zeros(max(n - 3, 0), dtype=np.int64)
+    for i in range(n - 3):
+        t0, t1, t2 = turns[i], turns[i + 1], turns[i + 2]
+        if abs(t0) <= 1 and abs(t1) <= 1 and abs(t2) <= 1:
+            ids[i] = id_of_code[9 * t0 + 3 * t1 + t2 + 13]
+    return turns, ids
