@@ -2,7 +2,9 @@
 
 Both are admissible and consistent for the cost ``sum(w_n + w_kappa * kappa)``: every step costs at
 least ``w_n`` and moves the centre by exactly ``2 r_c``, so a lower bound on the remaining number
-of steps, times ``w_n``, changes by at most ``w_n`` per step.
+of steps, times ``w_n``, changes by at most ``w_n`` per step. These are the per-cell parts; the
+search adds to obstacle_aware, per lifted state, the curvature its automaton state must still pay
+over that many steps (motion_model.pending_curvature; docs/design-notes.md item 10).
 """
 
 from __future__ import annotations
