@@ -60,16 +60,20 @@ class _BadInput(Exception):
     pass
 
 
+def _number(value: object) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
 def _resolve(
     grid: HexGrid, spec: EndpointSpec, yaw: float | None, what: str
 ) -> tuple[tuple[int, int], Pose | None, float | None]:
     """(cell, world pose or None, yaw or None) of a start/goal given as a cell or a world Pose."""
     if isinstance(spec, Pose):
-        if not (math.isfinite(spec.x) and math.isfinite(spec.y)):
+        if not (_number(spec.x) and _number(spec.y) and math.isfinite(spec.x) and math.isfinite(spec.y)):
             raise _BadInput(f"{what} pose must be finite, got {spec!r}")
         cell = grid.layout.world_to_cell(np.array([[spec.x, spec.y]]))[0]
         y = yaw if yaw is not None else spec.yaw
-        if y is not None and not math.isfinite(y):
+        if y is not None and not (_number(y) and math.isfinite(y)):
             raise _BadInput(f"{what} yaw must be finite, got {y!r}")
         return (int(cell[0]), int(cell[1])), Pose(spec.x, spec.y, y), y
     if isinstance(spec, Hex):
@@ -106,10 +110,6 @@ class _Request:
     trace: bool
 
 
-def _number(value: object) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
-
-
 def _request(grid, start, goal, *, r_min, start_yaw, goal_yaw, model, cost_table, w_n, w_kappa, heuristic,
              timeout_s, sample_spacing, obstacles, footprint_radius, max_research, trace,
              goal_yaw_tolerance) -> _Request:  # fmt: skip
@@ -118,12 +118,13 @@ def _request(grid, start, goal, *, r_min, start_yaw, goal_yaw, model, cost_table
         raise _BadInput(f"grid must be a HexGrid, got {type(grid).__name__}")
     if not (_number(r_min) and math.isfinite(r_min) and r_min > 0):
         raise _BadInput(f"r_min must be a positive number, got {r_min!r}")
-    if sample_spacing is not None and not (math.isfinite(sample_spacing) and sample_spacing > 0):
+    if sample_spacing is not None and not (_number(sample_spacing) and math.isfinite(sample_spacing)
+                                           and sample_spacing > 0):  # fmt: skip
         raise _BadInput(f"sample_spacing must be positive, got {sample_spacing!r}")
-    if not isinstance(max_research, int) or max_research < 0:
+    if isinstance(max_research, bool) or not isinstance(max_research, int) or max_research < 0:
         raise _BadInput(f"max_research must be an integer >= 0, got {max_research!r}")
     for name, v in (("start_yaw", start_yaw), ("goal_yaw", goal_yaw)):
-        if v is not None and not math.isfinite(v):
+        if v is not None and not (_number(v) and math.isfinite(v)):
             raise _BadInput(f"{name} must be finite, got {v!r}")
     start_c, start_pose, s_yaw = _resolve(grid, start, start_yaw, "start")
     goal_c, goal_pose, g_yaw = _resolve(grid, goal, goal_yaw, "goal")

@@ -98,6 +98,9 @@ def test_search_failures_pass_through():
         ({"r_min": R_MIN, "sample_spacing": -1.0}, "sample_spacing"),
         ({"r_min": R_MIN, "max_research": -1}, "max_research"),
         ({"r_min": R_MIN, "start_yaw": math.inf}, "start_yaw"),
+        ({"r_min": R_MIN, "goal_yaw": "north"}, "goal_yaw"),  # not a TypeError from math.isfinite
+        ({"r_min": R_MIN, "sample_spacing": "fine"}, "sample_spacing"),
+        ({"r_min": R_MIN, "max_research": True}, "max_research"),
     ],
 )
 def test_invalid_input(kwargs, needle):
@@ -109,6 +112,8 @@ def test_invalid_endpoints_and_grid():
     assert plan(_open_grid(), (0.5, 0), (5, 0), r_min=R_MIN).status is Status.INVALID_INPUT
     assert plan(_open_grid(), (0, 0), "x", r_min=R_MIN).status is Status.INVALID_INPUT
     assert plan("grid", (0, 0), (1, 0), r_min=R_MIN).status is Status.INVALID_INPUT
+    assert plan(_open_grid(), Pose("0", 0.0, None), (5, 0), r_min=R_MIN).status is Status.INVALID_INPUT
+    assert plan(_open_grid(), Pose(0.0, 0.0, "east"), (5, 0), r_min=R_MIN).status is Status.INVALID_INPUT
     assert plan(_open_grid(), Hex(0, 0), Hex(3, 0), r_min=R_MIN).ok
 
 
