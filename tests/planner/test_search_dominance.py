@@ -11,7 +11,6 @@ headings, forbidden windows), and must return the same cost; pruning must actual
 
 from __future__ import annotations
 
-import heapq
 import math
 import random
 
@@ -24,6 +23,7 @@ from hexgrid import DIRECTIONS, CellState, HexGrid, Layout
 from planner import Status, search
 from planner.derived_model import auto_model
 from planner.motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
+from tests.planner.dijkstra import cheapest
 
 AXIAL = [tuple(int(v) for v in d) for d in DIRECTIONS]
 
@@ -137,25 +137,19 @@ def test_unconverged_margins_fall_back_to_no_pruning():
 
 def model_dijkstra(free, model, start, goal, sd, gd, w_n, w_kappa, forbidden=frozenset()):
     """Minimum cost over lifted states (cell, a) using the model's tables, or None."""
-    a0 = model.start_state_with_heading(sd)
-    best = {(start, a0): 0.0}
-    heap = [(0.0, start, a0)]
-    while heap:
-        c, cell, a = heapq.heappop(heap)
-        if c > best[(cell, a)]:
-            continue
-        if cell == goal and (gd is None or model.last_direction[a] == gd):
-            return c
+
+    def steps(state):
+        cell, a = state
         for d, (dq, dr) in enumerate(AXIAL):
             a2 = int(model.next_state[a, d])
             nxt = (cell[0] + dq, cell[1] + dr)
-            if a2 < 0 or nxt not in free or (nxt, a2) in forbidden:
-                continue
-            nc = c + w_n + w_kappa * float(model.step_kappa[a, d])
-            if nc < best.get((nxt, a2), math.inf):
-                best[(nxt, a2)] = nc
-                heapq.heappush(heap, (nc, nxt, a2))
-    return None
+            if a2 >= 0 and nxt in free and (nxt, a2) not in forbidden:
+                yield (nxt, a2), w_n + w_kappa * float(model.step_kappa[a, d])
+
+    def is_goal(state):
+        return state[0] == goal and (gd is None or model.last_direction[state[1]] == gd)
+
+    return cheapest((start, model.start_state_with_heading(sd)), is_goal, steps)
 
 
 def random_map(rng: random.Random, lo: int, hi: int):

@@ -8,8 +8,6 @@ Table II are typed in again here.
 
 from __future__ import annotations
 
-import heapq
-import math
 import random
 
 import numpy as np
@@ -17,6 +15,7 @@ import pytest
 
 from hexgrid import CellState, HexGrid, Layout
 from planner import Status, search
+from tests.planner.dijkstra import cheapest
 
 AXIAL = [(1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1)]
 
@@ -68,27 +67,20 @@ def step(history, d, w_n, w_kappa, column):
 def oracle(free, start, goal, start_dir, goal_dir, w_n, w_kappa, column):
     """Minimum cost by Dijkstra over (cell, last <= 3 directions), or None when infeasible."""
     h0 = (start_dir,) * 3 if start_dir is not None else ()
-    best = {(start, h0): 0.0}
-    heap = [(0.0, start, h0)]
-    while heap:
-        c, cell, hist = heapq.heappop(heap)
-        if c > best[(cell, hist)]:
-            continue
-        if cell == goal and (goal_dir is None or (hist and hist[-1] == goal_dir)):
-            return c
+
+    def steps(state):
+        cell, hist = state
         for d, (dq, dr) in enumerate(AXIAL):
             nxt = (cell[0] + dq, cell[1] + dr)
-            if nxt not in free:
-                continue
-            s = step(hist, d, w_n, w_kappa, column)
-            if s is None:
-                continue
-            key = (nxt, s[0])
-            nc = c + s[1]
-            if nc < best.get(key, math.inf):
-                best[key] = nc
-                heapq.heappush(heap, (nc, nxt, s[0]))
-    return None
+            s = step(hist, d, w_n, w_kappa, column) if nxt in free else None
+            if s is not None:
+                yield (nxt, s[0]), s[1]
+
+    def is_goal(state):
+        cell, hist = state
+        return cell == goal and (goal_dir is None or (bool(hist) and hist[-1] == goal_dir))
+
+    return cheapest((start, h0), is_goal, steps)
 
 
 def check_path(res, free, start, goal, start_dir, goal_dir, w_n, w_kappa, column):
