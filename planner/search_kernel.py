@@ -177,7 +177,8 @@ def astar_kernel(
     int32; dom_count (A,) int32, dom_state (A, K) int32, dom_margin (A, K) float64 the dominators
     of each automaton state (below; all counts 0 turn pruning off); pending (K, A) float64 the
     curvature every path on from a state must still pay, w_kappa * motion_model.pending_curvature
-    by BFS steps to the goal (obstacle_aware; one row of zeros otherwise), added to h; dist (P,) int32 per padded
+    by BFS steps to the goal (obstacle_aware; one row of zeros otherwise), added to h; dist (P,)
+    int32 per padded
     cell: DIST_* below or >= 0, the unit-step BFS distance to the goal, computed on demand where
     DIST_PENDING by the lazy obstacle-aware BFS (``bfs_queue``, ``bfs_state``; see ``bfs_begin``);
     the heuristic of a cell is :func:`heuristic_value` (``w_n``; ``euclid`` (5,) int64 the
@@ -196,8 +197,9 @@ def astar_kernel(
       whole multiple (so every f is one, exactly): a bucket queue, one LIFO list per f value.
       With a consistent heuristic whose h grows by at most w_n + max pending per step, an open f
       lies in (f_current, f_current + max step cost + w_n + max pending], so W =
-      bucket_head.shape[0] (a power of two > that range / q) ring slots hold every open f apart; bucket_head (W,) int64 (-1 = empty),
-      entry e holds node hn[e] and the next entry bucket_next[e] (C,) int64. Push and pop are
+      bucket_head.shape[0] (a power of two > that range / q) ring slots hold every open f
+      apart; bucket_head (W,) int64 (-1 = empty), entry e holds node hn[e] and the next entry
+      bucket_next[e] (C,) int64. Push and pop are
       O(1) (the heap's sift through ~16 levels was about half of the search's time); ties in f
       pop the latest state first.
 

@@ -357,7 +357,9 @@ def diagnose(
                     if ompl_drivable(m, start, goal, ompl_budget, free_cells_region(grid)):
                         held.append(turn)
                 turns = ", ".join(f"+{t:g}" for t in held) or "none"
-                evidence.append(f"OMPL inside the free cells at rho {rho:g}, lattice turned +0/+15/+30 deg: path at {turns}")
+                evidence.append(
+                    f"OMPL inside the free cells at rho {rho:g}, lattice turned +0/+15/+30 deg: path at {turns}"
+                )
             if solved_at is not None:
                 cat = f"(iii) cells too coarse: solved at rho {solved_at:g}"
             elif not drv:
