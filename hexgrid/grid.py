@@ -124,6 +124,11 @@ class HexGrid:
             raise ValueError("cell outside the grid's stored region")
         return (c[:, 1] - self.r0 + 1) * self.padded_width + (c[:, 0] - self.q0 + 1)
 
+    def flat_of(self, cell: tuple[int, int]) -> int:
+        """:meth:`flat_index` of one stored (q, r) cell, without arrays (per-query hot paths); the
+        caller has checked that the cell is stored."""
+        return (int(cell[1]) - self.r0 + 1) * self.padded_width + (int(cell[0]) - self.q0 + 1)
+
     def cell_of_flat(self, flat: np.ndarray | int) -> np.ndarray:
         """Inverse of :meth:`flat_index`, shape (N, 2)."""
         f = np.atleast_1d(np.asarray(flat, dtype=np.int64))

@@ -39,12 +39,8 @@ def obstacle_aware(grid: HexGrid, goal: tuple[int, int], w_n: float) -> np.ndarr
     out = np.empty(n, dtype=np.float64)
     free = grid.padded_states() == CellState.FREE
     fill_obstacle_aware(out, np.empty(n, np.int32), np.empty(n, np.int64), free, grid.neighbour_offsets(),
-                        _goal_flat(grid, goal), float(w_n))  # fmt: skip
+                        int(grid.flat_index(np.array([goal]))[0]), float(w_n))  # fmt: skip
     return out
-
-
-def _goal_flat(grid: HexGrid, goal: tuple[int, int]) -> int:
-    return (int(goal[1]) - grid.r0 + 1) * grid.padded_width + (int(goal[0]) - grid.q0 + 1)  # grid.flat_index
 
 
 def begin_heuristic(
@@ -62,6 +58,6 @@ def begin_heuristic(
         bfs_state[:] = 0  # nothing to continue
         return np.array([grid.padded_width, grid.q0, grid.r0, int(goal[0]), int(goal[1])], dtype=np.int64)
     if name == "obstacle_aware":
-        bfs_begin(dist, queue, free, _goal_flat(grid, goal), bfs_state)
+        bfs_begin(dist, queue, free, grid.flat_of(goal), bfs_state)
         return np.empty(0, dtype=np.int64)
     raise ValueError(f"unknown heuristic {name!r}; choose one of {', '.join(HEURISTICS)}")

@@ -222,11 +222,6 @@ def open_list_quantum(
     return (math.ldexp(1.0, -exponent), slots) if slots <= _MAX_BUCKETS else (0.0, 1)
 
 
-def _flat(grid: HexGrid, cell: tuple[int, int]) -> int:
-    """Padded flat index of a stored cell (HexGrid.flat_index for one cell, without arrays)."""
-    return (cell[1] - grid.r0 + 1) * grid.padded_width + (cell[0] - grid.q0 + 1)
-
-
 def _check_endpoint(grid: HexGrid, cell: tuple[int, int], outside: Status, occupied: Status, what: str) -> None:
     row, col = cell[1] - grid.r0, cell[0] - grid.q0
     inside = 0 <= row < grid.height and 0 <= col < grid.width
@@ -540,8 +535,8 @@ def _run(
     free, dist = ws.free, ws.dist
     fill_free(grid.states, free)
     euclid = begin_heuristic(heuristic, dist, ws.queue, free, grid, goal_c, ws.bfs_state)
-    start_flat = _flat(grid, start_c)
-    goal_flat = _flat(grid, goal_c)
+    start_flat = grid.flat_of(start_c)
+    goal_flat = grid.flat_of(goal_c)
     tables = _kernel_tables(mm, w_n, w_kappa, heuristic)
     dom_count = tables.dom_count
     if forbidden_states:  # a forbidden state can cut a dominator's continuation: no pruning

@@ -53,6 +53,7 @@ def test_neighbour_offsets_reach_the_neighbours(h, w, q0, r0, seed):
     cells = g.cells()
     idx = g.flat_index(cells)
     assert g.cell_of_flat(idx).tolist() == cells.tolist()
+    assert [g.flat_of((int(q), int(r))) for q, r in cells] == idx.tolist()
     np.testing.assert_array_equal(flat[idx], g.state(cells))
     nb = neighbours(cells)
     for d, off in enumerate(g.neighbour_offsets()):
