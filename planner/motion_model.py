@@ -177,6 +177,8 @@ def window_model(
 def c3_model(costs: str | Mapping[int, float] | np.ndarray = "curvature_penalty") -> MotionModel:
     """The paper's n = 5, case c3 model with a Table II column name, a {1..9: cost} mapping, or a
     (10,) array indexed by primitive ID (as :func:`planner.primitives.cost_table` returns)."""
+    if isinstance(costs, str):
+        return _c3_named(costs)
     if isinstance(costs, np.ndarray):
         table = np.asarray(costs, dtype=np.float64)
         if table.shape != (10,):
@@ -185,6 +187,12 @@ def c3_model(costs: str | Mapping[int, float] | np.ndarray = "curvature_penalty"
     else:
         table = cost_table(costs)
     return _c3_from_costs(tuple(float(v) for v in table[1:]))
+
+
+@functools.lru_cache(maxsize=16)
+def _c3_named(name: str) -> MotionModel:
+    # a search per call resolves its model by name: skip re-reading the table (~8 us)
+    return _c3_from_costs(tuple(float(v) for v in cost_table(name)[1:]))
 
 
 @functools.lru_cache(maxsize=64)

@@ -21,7 +21,7 @@ from hexgrid import CellState, Hex, HexGrid, direction_between
 from .errors import PlannerError
 from .heuristics import HEURISTICS, begin_heuristic
 from .motion_model import MotionModel, c3_model, dominance_margins, pending_curvature, unconstrained_model
-from .primitives import COST_TABLE_NAMES, PRIMITIVE_ID_OF_TRIPLE
+from .primitives import PRIMITIVE_ID_OF_TRIPLE
 from .results import GridPath, SearchResult, SearchTrace, Status, TraceState
 from .search_kernel import (
     C_BLOCKS,
@@ -65,7 +65,6 @@ _MAX_BUCKETS = 1 << 12
 _MAX_DOMINATORS = 8
 _DOMINATORS: dict[tuple[bytes, bytes, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 _TABLES: dict[tuple, "_KernelTables"] = {}
-_C3_BY_NAME: dict[str, MotionModel] = {name: c3_model(name) for name in COST_TABLE_NAMES}
 _PRIMITIVE_ID_FLAT = np.asarray(PRIMITIVE_ID_OF_TRIPLE, dtype=np.int64).reshape(27)
 
 
@@ -120,8 +119,6 @@ def _as_number(value: object, what: str, *, positive: bool) -> float:
 def _resolve_model(model: str | MotionModel, costs: str | Mapping[int, float]) -> MotionModel:
     if isinstance(model, MotionModel):
         return model
-    if model == "c3" and isinstance(costs, str) and costs in _C3_BY_NAME:
-        return _C3_BY_NAME[costs]  # c3_model(name) re-reads the table each call
     if model == "c3":
         try:
             return c3_model(costs)
