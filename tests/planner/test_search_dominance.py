@@ -24,6 +24,7 @@ from planner import Status, search
 from planner.derived_model import auto_model
 from planner.motion_model import MotionModel, c3_model, dominance_margins, unconstrained_model
 from tests.planner.dijkstra import cheapest
+from tests.planner.random_grids import random_grid
 
 AXIAL = [tuple(int(v) for v in d) for d in DIRECTIONS]
 
@@ -154,10 +155,7 @@ def model_dijkstra(free, model, start, goal, sd, gd, w_n, w_kappa, forbidden=fro
 
 def random_map(rng: random.Random, lo: int, hi: int):
     h, w = rng.randint(lo, hi), rng.randint(lo, hi)
-    density = rng.uniform(0.0, 0.3)
-    states = np.array([[CellState.OCCUPIED if rng.random() < density else CellState.FREE for _ in range(w)]
-                       for _ in range(h)], dtype=np.uint8)  # fmt: skip
-    grid = HexGrid(Layout(1.0), rng.randint(-3, 3), rng.randint(-3, 3), states)
+    grid = random_grid(rng, h, w, rng.uniform(0.0, 0.3), offset=3)
     cells = [tuple(int(v) for v in c) for c in grid.cells(CellState.FREE)]
     return grid, set(cells), cells
 

@@ -23,12 +23,7 @@ from planner.derived_model import auto_model
 from planner.heuristics import euclidean, obstacle_aware
 from planner.motion_model import c3_model, pending_curvature, unconstrained_model
 from planner.search_kernel import successor_tables
-
-
-def random_grid(rng: random.Random, h: int, w: int, density: float) -> HexGrid:
-    states = np.array([[CellState.OCCUPIED if rng.random() < density else CellState.FREE for _ in range(w)]
-                       for _ in range(h)], dtype=np.uint8)  # fmt: skip
-    return HexGrid(Layout(1.0), rng.randint(-5, 5), rng.randint(-5, 5), states)
+from tests.planner.random_grids import random_grid
 
 
 def grid_and_goal(rng: random.Random, max_side: int, max_density: float) -> tuple[HexGrid, tuple[int, int] | None]:
